@@ -1,0 +1,90 @@
+"""``ffplanner plan TASK --out DIR``: solve a task and write its run folder."""
+
+from __future__ import annotations
+
+import logging
+import sys
+from pathlib import Path
+
+from ..planner import plan
+from ..problem import load_task
+from ..result import Result, write_run
+
+_log = logging.getLogger(__name__)
+
+HEADER = f"{'it':>3} {'objective J':>14} {'constraint':>10} {'stationarity':>12} {'step':>6} {'QP it':>5} {'QP ms':>7}"
+
+
+def register(sub) -> None:
+    p = sub.add_parser("plan", help="solve a task and write its run folder")
+    p.add_argument("task", help="task file (task.yaml)")
+    p.add_argument("--out", required=True, help="run folder to write")
+    p.add_argument("--nodes", type=int, help="override the number of time nodes N")
+    p.add_argument("--rho-inf", type=float, help="override the generalized-alpha spectral radius")
+    p.add_argument("--formulation", help="override the formulation (minimal)")
+    p.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
+    p.add_argument("--no-playback", action="store_true", help="do not write playback.html")
+    p.add_argument("--quiet", action="store_true", help="no iteration table")
+    p.set_defaults(func=run)
+
+
+def format_iteration(rec) -> str:
+    return (f"{rec.iteration:3d} {rec.objective:14.8e} {rec.constraint_violation:10.2e} "
+            f"{rec.stationarity:12.2e} {rec.step_length:6.3f} {rec.qp_iterations:5d} "
+            f"{rec.qp_time_s * 1e3:7.2f}")
+
+
+def run_extras(plots: bool, playback: bool):
+    """The hook that adds plots and the playback page to a run folder being written."""
+
+    def extras(folder: Path, result: Result) -> None:
+        if plots:
+            try:
+                from ..plotting import write_plots
+            except ImportError:
+                _log.warning("plots skipped: ffplanner.plotting is not available")
+            else:
+                write_plots(folder, result)
+        if playback:
+            try:
+                from ..viz import write_playback_html
+            except ImportError:
+                _log.warning("playback skipped: ffplanner.viz is not available")
+            else:
+                write_playback_html(folder / "playback.html", result)
+
+    return extras
+
+
+def run(args) -> int:
+    task = load_task(args.task).override(nodes=args.nodes, rho_inf=args.rho_inf,
+                                         formulation=args.formulation)
+    out = Path(args.out)
+    if not args.quiet:
+        print(f"ffplanner plan {args.task}: N = {task.problem.reference.horizon.nodes}, "
+              f"rho_inf = {task.transcription.scheme.rho_inf}, formulation = {task.formulation}")
+        print(HEADER, flush=True)
+
+    def progress(rec):
+        if not args.quiet:
+            print(format_iteration(rec), flush=True)
+
+    result = plan(task, callback=progress)
+    s = result.summary()
+    lines = [f"status: {s['status']} after {s['iterations']} iterations",
+             f"objective J = {s['objective']:.8g}",
+             f"max servo error = {s['max_servo_error']:.3e} m, max dynamics residual = "
+             f"{s['max_dynamics_residual']:.3e}, max constraint violation = "
+             f"{s['max_constraint_violation']:.3e}, stationarity = {s['stationarity']:.3e}",
+             f"setup {s['setup_time_s']:.3f} s, solve {s['solve_time_s']:.3f} s"]
+    if not result.converged:
+        diag = out.with_name(out.name + ".failed")
+        write_run(result, diag)
+        print("\n".join(lines), file=sys.stderr)
+        print(f"ffplanner plan: error: the SQP did not converge (status {s['status']}); "
+              f"nothing written to {out}; diagnostics kept in {diag}", file=sys.stderr)
+        return 1
+    write_run(result, out, extras=run_extras(not args.no_plots, not args.no_playback))
+    print("\n".join(lines))
+    print(f"run folder: {out}")
+    return 0

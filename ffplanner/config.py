@@ -1,0 +1,143 @@
+"""Safe YAML loading and small validators that name the file and the field at fault."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .errors import ConfigError
+
+
+def load_yaml(path: str | Path) -> dict[str, Any]:
+    """Read a YAML mapping with ``yaml.safe_load`` (no object construction).
+
+    Raises:
+        ConfigError: the file is missing, not YAML, or not a mapping at the top.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError("file not found", file=path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"cannot read the file: {exc}", file=path) from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ConfigError(f"malformed YAML{where}: {problem}", file=path) from None
+    except RecursionError:
+        raise ConfigError("malformed YAML: nesting too deep", file=path) from None
+    if not isinstance(data, dict):
+        raise ConfigError("the top level must be a mapping", file=path,
+                          expected="key: value pairs")
+    return data
+
+
+class Section:
+    """A view on one mapping of a config file that knows its file and dotted path."""
+
+    def __init__(self, data: Any, file: Any, path: str = "") -> None:
+        if not isinstance(data, Mapping):
+            raise ConfigError("must be a mapping", file=file, field=path or None,
+                              expected="key: value pairs")
+        self.data = data
+        self.file = file
+        self.path = path
+
+    def field(self, key: str) -> str:
+        return f"{self.path}.{key}" if self.path else key
+
+    def error(self, key: str | None, message: str, expected: str | None = None) -> ConfigError:
+        return ConfigError(message, file=self.file, field=self.field(key) if key else self.path or None,
+                           expected=expected)
+
+    def __contains__(self, key: str) -> bool:
+        return key in self.data
+
+    def keys(self) -> list[str]:
+        return [str(k) for k in self.data]
+
+    def check_keys(self, allowed: Sequence[str]) -> None:
+        for key in self.data:
+            if key not in allowed:
+                raise self.error(str(key), "unknown key", expected="one of " + ", ".join(allowed))
+
+    def raw(self, key: str, default: Any = ...) -> Any:
+        if key not in self.data:
+            if default is ...:
+                raise self.error(key, "missing")
+            return default
+        return self.data[key]
+
+    def section(self, key: str, default: Any = ...) -> Section:
+        value = self.raw(key, default)
+        return Section(value, self.file, self.field(key))
+
+    def number(self, key: str, default: Any = ..., *, low: float | None = None,
+               high: float | None = None, low_open: bool = False, integer: bool = False) -> float:
+        value = self.raw(key, default)
+        return check_number(value, self.file, self.field(key), low=low, high=high,
+                            low_open=low_open, integer=integer)
+
+    def string(self, key: str, default: Any = ..., choices: Sequence[str] | None = None) -> str:
+        value = self.raw(key, default)
+        if not isinstance(value, str):
+            raise self.error(key, f"got {value!r}", expected="a string")
+        if choices is not None and value not in choices:
+            raise self.error(key, f"got '{value}'", expected="one of " + ", ".join(choices))
+        return value
+
+    def boolean(self, key: str, default: Any = ...) -> bool:
+        value = self.raw(key, default)
+        if not isinstance(value, bool):
+            raise self.error(key, f"got {value!r}", expected="true or false")
+        return value
+
+    def vector(self, key: str, default: Any = ..., size: int | None = None) -> list[float]:
+        value = self.raw(key, default)
+        return check_vector(value, self.file, self.field(key), size=size)
+
+    def strings(self, key: str, default: Any = ...) -> list[str]:
+        value = self.raw(key, default)
+        if isinstance(value, str) or not isinstance(value, Sequence) or not all(
+                isinstance(v, str) for v in value):
+            raise self.error(key, f"got {value!r}", expected="a list of names")
+        return list(value)
+
+
+def check_number(value: Any, file: Any, field: str, *, low: float | None = None,
+                 high: float | None = None, low_open: bool = False,
+                 integer: bool = False) -> float:
+    """Validate a finite number (optionally an integer) within ``[low, high]``."""
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if integer:
+        ok = ok and float(value).is_integer()
+    want = "an integer" if integer else "a number"
+    if low is not None and high is not None:
+        want += f" in [{low}, {high}]"
+    elif low is not None:
+        want += f" {'>' if low_open else '>='} {low}"
+    if not ok or value != value or value in (float("inf"), float("-inf")):
+        raise ConfigError(f"got {value!r}", file=file, field=field, expected=want)
+    if low is not None and (value < low or (low_open and value == low)):
+        raise ConfigError(f"got {value!r}", file=file, field=field, expected=want)
+    if high is not None and value > high:
+        raise ConfigError(f"got {value!r}", file=file, field=field, expected=want)
+    return int(value) if integer else float(value)
+
+
+def check_vector(value: Any, file: Any, field: str, size: int | None = None) -> list[float]:
+    """Validate a list of finite numbers (of a given size)."""
+    want = f"a list of {size} numbers" if size is not None else "a list of numbers"
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+        raise ConfigError(f"got {value!r}", file=file, field=field, expected=want)
+    out = [check_number(v, file, f"{field}[{i}]") for i, v in enumerate(value)]
+    if size is not None and len(out) != size:
+        raise ConfigError(f"got {len(out)} values", file=file, field=field, expected=want)
+    return out

@@ -1,0 +1,93 @@
+"""The high-level entry point: build the NLP, guess, solve, package the result."""
+
+from __future__ import annotations
+
+import logging
+import time
+from importlib import metadata
+
+import numpy as np
+
+from . import sqp
+from .guess import rigid_guess
+from .problem import Problem, Task
+from .result import Result
+from .sqp import SQPOptions
+from .transcription import NLP, TranscriptionOptions, transcribe
+
+_log = logging.getLogger(__name__)
+
+
+def _versions() -> dict[str, str]:
+    out = {}
+    for pkg in ("ffplanner", "pin", "proxsuite", "numpy", "scipy"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = "unknown"
+    return out
+
+
+def build(problem: Problem, options: TranscriptionOptions | None = None) -> NLP:
+    """The inspectable sparse NLP of ``problem`` (see :class:`ffplanner.transcription.NLP`)."""
+    return transcribe(problem, options)
+
+
+def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
+    """Package an SQP result with residual checks computed from the final iterate."""
+    sys = nlp.system
+    z = nlp.split(res.x)
+    c = nlp.constraints(res.x)
+    y = np.array([sys.output(q) for q in z["q"]])
+    servo = np.abs(y - nlp.y_des)
+    residuals = {
+        "max_servo_error": float(servo.max()),
+        "max_dynamics_residual": float(np.abs(c[nlp.row["dyn"]]).max()),
+        "max_integration_residual": float(np.abs(c[nlp.row["ga"]]).max()),
+        "max_constraint_violation": float(np.abs(c).max()),
+        "stationarity": float(res.stationarity),
+    }
+    for o in sys.outputs:
+        residuals[f"max_servo_error_{o.name}"] = float(servo[:, sys.output_slice(o.name)].max())
+    s = nlp.options.scheme
+    meta = {"nodes": nlp.N, "rho_inf": s.rho_inf, "h": nlp.h, "T": float(nlp.t[-1]),
+            "pre": nlp.horizon.pre, "motion": nlp.horizon.motion, "post": nlp.horizon.post,
+            "formulation": "minimal", "system": sys.name, "problem": nlp.problem.name,
+            "objective_regularized": nlp.objective(res.x, regularized=True),
+            "control_regularization": nlp.options.control_regularization,
+            "consistent_start": nlp.options.consistent_start, "hessian": nlp.options.hessian,
+            "max_abs_u": np.abs(z["u"]).max(axis=0).tolist(),
+            "urdf": sys.urdf, "versions": _versions()}
+    timings = {"solve_time_s": res.solve_time_s, "setup_time_s": setup_time,
+               "qp_time_s": res.qp_time_s, "eval_time_s": res.eval_time_s}
+    return Result(t=nlp.t.copy(), q=z["q"].copy(), v=z["v"].copy(), qdd=z["qdd"].copy(),
+                  a=z["a"].copy(), lam=z["lam"].copy(), u=z["u"].copy(), y=y,
+                  y_des=nlp.y_des.copy(), joint_names=sys.joint_names,
+                  coordinate_names=sys.coordinate_names, actuator_names=list(sys.actuated),
+                  output_names=sys.output_labels(), passive_names=[p.name for p in sys.passive],
+                  passive_index=[int(i) for i in sys.passive_v], status=res.status,
+                  iterations=res.iterations, objective=nlp.objective(res.x, regularized=False),
+                  history=res.history, timings=timings, residuals=residuals, meta=meta)
+
+
+def plan(problem: Problem | Task, options: TranscriptionOptions | None = None,
+         solver: SQPOptions | None = None, callback=None) -> Result:
+    """Plan the feed-forward for ``problem`` (or a loaded :class:`Task`).
+
+    Returns a :class:`Result` whatever the outcome; check ``result.converged``.
+
+    Raises:
+        UnreachablePathError: the initial guess finds the path out of reach.
+    """
+    if isinstance(problem, Task):
+        options = options or problem.transcription
+        solver = solver or problem.solver
+        problem = problem.problem
+    t0 = time.perf_counter()
+    nlp = build(problem, options)
+    x0 = rigid_guess(nlp, problem.seed)
+    setup = time.perf_counter() - t0
+    _log.info("NLP: %d variables, %d equality rows, %d inequality rows; setup %.3f s",
+              nlp.n, nlp.n_eq, nlp.n_in, setup)
+    res = sqp.solve(nlp, x0, solver, callback=callback)
+    return make_result(nlp, res, setup)

@@ -1,0 +1,188 @@
+"""The *what*: a system, the prescribed output paths over a horizon, and the objective.
+
+:func:`load_task` reads ``task.yaml`` into a :class:`Task`, which bundles the
+:class:`Problem` with the transcription and solver options the file asks for.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path as FsPath
+
+from .config import Section, load_yaml
+from .errors import ConfigError, UnknownNameError
+from .objectives import OBJECTIVES, ControlEffort, Objective, PassiveMotion
+from .paths import PATH_TYPES, Arc, Hold, Horizon, Line, Reference, time_law
+from .scheme import GeneralizedAlpha
+from .sqp import SQPOptions
+from .system import System
+from .transcription import TranscriptionOptions
+
+FORMULATIONS = ("minimal",)
+
+
+@dataclass
+class Problem:
+    """A feed-forward planning problem.
+
+    Attributes:
+        system: the multibody system.
+        reference: desired outputs ``y_d(t)`` over the horizon.
+        objectives: terms of ``J``.
+        seed: joint values [rad or m] near the wanted inverse-kinematics branch at the
+            start (unlisted joints at rest/neutral).
+        name: a label.
+    """
+
+    system: System
+    reference: Reference
+    objectives: list[Objective] = field(default_factory=lambda: [PassiveMotion()])
+    seed: dict[str, float] = field(default_factory=dict)
+    name: str = "problem"
+
+    def with_nodes(self, nodes: int) -> Problem:
+        """The same problem on a grid of ``nodes`` nodes."""
+        hz = replace(self.reference.horizon, nodes=int(nodes))
+        return replace(self, reference=Reference(self.reference.paths, self.reference.law, hz))
+
+
+@dataclass
+class Task:
+    """A task file's content: the problem and how to transcribe and solve it."""
+
+    problem: Problem
+    transcription: TranscriptionOptions
+    solver: SQPOptions
+    formulation: str = "minimal"
+    source: str | None = None
+
+    def override(self, *, nodes: int | None = None, rho_inf: float | None = None,
+                 formulation: str | None = None) -> Task:
+        """A copy with the command-line overrides applied (validated)."""
+        task = self
+        if nodes is not None:
+            if isinstance(nodes, bool) or int(nodes) != nodes or nodes < 3:
+                raise ConfigError(f"got {nodes!r}", field="--nodes", expected="an integer >= 3")
+            task = replace(task, problem=task.problem.with_nodes(int(nodes)))
+        if rho_inf is not None:
+            if not 0.0 <= rho_inf <= 1.0:
+                raise ConfigError(f"got {rho_inf!r}", field="--rho-inf", expected="a number in [0, 1]")
+            task = replace(task, transcription=replace(task.transcription,
+                                                       scheme=GeneralizedAlpha(float(rho_inf))))
+        if formulation is not None:
+            if formulation not in FORMULATIONS:
+                raise ConfigError(f"got {formulation!r}", field="--formulation",
+                                  expected="one of " + ", ".join(FORMULATIONS))
+            task = replace(task, formulation=formulation)
+        return task
+
+
+def _parse_path(sec: Section, dim: int):
+    kind = sec.string("type", choices=list(PATH_TYPES))
+    if kind == "line":
+        sec.check_keys(["type", "start", "end"])
+        return Line(tuple(sec.vector("start", size=dim)), tuple(sec.vector("end", size=dim)))
+    if kind == "hold":
+        sec.check_keys(["type", "point"])
+        return Hold(tuple(sec.vector("point", size=dim)))
+    sec.check_keys(["type", "center", "radius", "start_angle", "end_angle"])
+    if dim != 2:
+        raise sec.error("type", f"an arc is planar but this output has {dim} component(s)",
+                        expected="a 2-component output")
+    return Arc(tuple(sec.vector("center", size=2)), sec.number("radius", low=0.0, low_open=True),
+               sec.number("start_angle"), sec.number("end_angle"))
+
+
+def _parse_objective(sec: Section) -> Objective:
+    kind = sec.string("type", choices=list(OBJECTIVES))
+    if kind == "passive_motion":
+        sec.check_keys(["type", "joints", "weight"])
+        joints = tuple(sec.strings("joints")) if "joints" in sec else None
+        return PassiveMotion(joints, sec.number("weight", 1.0, low=0.0))
+    sec.check_keys(["type", "weight", "per_actuator"])
+    per = tuple(sec.vector("per_actuator")) if "per_actuator" in sec else None
+    return ControlEffort(sec.number("weight", 1.0, low=0.0), per)
+
+
+def load_task(path: str | FsPath, system: System | None = None) -> Task:
+    """Read ``task.yaml``: the system file it names, horizon, paths, time law, objective,
+    scheme, regularization, initial-guess seed and solver options.
+
+    Raises:
+        ConfigError: with the file and field at fault.
+    """
+    path = FsPath(path)
+    sec = Section(load_yaml(path), path)
+    sec.check_keys(["name", "system", "horizon", "time_law", "paths", "objective", "scheme",
+                    "formulation", "regularization", "initial_guess", "solver"])
+    if system is None:
+        sys_file = (path.parent / sec.string("system")).resolve()
+        system = System.from_file(sys_file)
+    hsec = sec.section("horizon")
+    hsec.check_keys(["pre", "motion", "post", "nodes"])
+    try:
+        horizon = Horizon(hsec.number("pre", 0.0, low=0.0), hsec.number("motion", low=0.0, low_open=True),
+                          hsec.number("post", 0.0, low=0.0), hsec.number("nodes", integer=True, low=3))
+    except ConfigError as exc:
+        raise ConfigError(str(exc), file=path) if exc.file is None else exc from None
+    try:
+        law = time_law(sec.string("time_law", "quintic"))
+    except ConfigError as exc:
+        raise sec.error("time_law", str(exc)) from None
+    psec = sec.section("paths")
+    for name in psec.keys():
+        if name not in system.output_names:
+            raise UnknownNameError("output", name, system.output_names, file=path,
+                                   field=f"paths.{name}")
+    paths = []
+    for out in system.outputs:
+        if out.name not in psec:
+            raise psec.error(out.name, "no path for this output",
+                             expected=f"a path for each output ({', '.join(system.output_names)})")
+        paths.append(_parse_path(psec.section(out.name), out.size))
+    objectives: list[Objective] = []
+    raw_obj = sec.raw("objective", [{"type": "passive_motion"}])
+    if not isinstance(raw_obj, list) or not raw_obj:
+        raise sec.error("objective", f"got {raw_obj!r}", expected="a non-empty list of terms")
+    for i, item in enumerate(raw_obj):
+        obj = _parse_objective(Section(item, path, f"objective[{i}]"))
+        try:
+            obj.weights(system)
+        except ConfigError as exc:
+            raise ConfigError(str(exc).split(": ", 1)[-1], file=path, field=f"objective[{i}]") from None
+        objectives.append(obj)
+    ssec = sec.section("scheme", {})
+    ssec.check_keys(["type", "rho_inf"])
+    ssec.string("type", "generalized-alpha", choices=["generalized-alpha"])
+    scheme = GeneralizedAlpha(ssec.number("rho_inf", 0.5, low=0.0, high=1.0))
+    rsec = sec.section("regularization", {})
+    rsec.check_keys(["control", "consistent_start"])
+    solver_sec = sec.section("solver", {})
+    solver_sec.check_keys(["max_iterations", "tol_constraint", "tol_stationarity", "hessian",
+                           "convexify", "qp_eps_abs", "line_search", "qp_backend"])
+    transcription = TranscriptionOptions(
+        scheme=scheme,
+        consistent_start=rsec.boolean("consistent_start", True),
+        control_regularization=rsec.number("control", 1e-8, low=0.0),
+        hessian=solver_sec.string("hessian", "gauss-newton", choices=["exact", "gauss-newton"]),
+        convexify=solver_sec.boolean("convexify", False))
+    solver = SQPOptions(
+        max_iterations=solver_sec.number("max_iterations", 50, integer=True, low=1),
+        tol_constraint=solver_sec.number("tol_constraint", 1e-10, low=0.0, low_open=True),
+        tol_stationarity=solver_sec.number("tol_stationarity", 1e-7, low=0.0, low_open=True),
+        qp_eps_abs=solver_sec.number("qp_eps_abs", 1e-9, low=0.0, low_open=True),
+        line_search=solver_sec.boolean("line_search", True),
+        qp_backend=solver_sec.string("qp_backend", "auto", choices=["auto", "proxsuite", "kkt"]))
+    gsec = sec.section("initial_guess", {})
+    gsec.check_keys(["seed"])
+    seed_sec = gsec.section("seed", {})
+    seed = {}
+    for j in seed_sec.keys():
+        if j not in system.joint_names:
+            raise UnknownNameError("joint", j, system.joint_names, file=path,
+                                   field=f"initial_guess.seed.{j}")
+        seed[j] = seed_sec.number(j)
+    formulation = sec.string("formulation", "minimal", choices=list(FORMULATIONS))
+    problem = Problem(system, Reference(paths, law, horizon), objectives, seed,
+                      name=sec.string("name", path.stem))
+    return Task(problem, transcription, solver, formulation, source=str(path))

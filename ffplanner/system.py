@@ -1,0 +1,430 @@
+"""The multibody system: a URDF loaded into Pinocchio plus the system file.
+
+The system file (``system.yaml``) says which joints are actuated (this builds the
+input matrix ``A``), which are passive with their stiffness, damping and rest
+position, the gravity vector, the plane of planar machines and the named outputs.
+
+Everything here works per configuration; the transcription calls it node by node.
+Units are SI: metres, radians, kilograms, newtons, seconds.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from .config import Section, load_yaml
+from .errors import ConfigError, ModelError, UnknownNameError
+
+_log = logging.getLogger(__name__)
+
+_AXES = {"x": 0, "y": 1, "z": 2}
+_PLANES = {"xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}
+
+
+@dataclass(frozen=True)
+class Output:
+    """A named output: components ``x``/``y``/``z`` of a frame's origin in the world.
+
+    Attributes:
+        name: output name used by the task's paths.
+        frame: Pinocchio frame name; frame_id its index.
+        components: axes selected, e.g. ``("x", "y")``.
+    """
+
+    name: str
+    frame: str
+    frame_id: int
+    components: tuple[str, ...]
+
+    @property
+    def size(self) -> int:
+        return len(self.components)
+
+    @property
+    def rows(self) -> list[int]:
+        return [_AXES[c] for c in self.components]
+
+
+@dataclass(frozen=True)
+class PassiveJoint:
+    """An unactuated joint with a parallel spring-damper (``c`` [N m/rad or N/m],
+    ``d`` [N m s/rad or N s/m], rest position ``rest`` [rad or m])."""
+
+    name: str
+    stiffness: float = 0.0
+    damping: float = 0.0
+    rest: float = 0.0
+
+
+def _validate_urdf(path: Path) -> None:
+    """Check the URDF before Pinocchio sees it, so a bad file gets a clear message."""
+    if not path.is_file():
+        raise ModelError("URDF file not found", file=path)
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise ModelError(f"malformed URDF (XML error: {exc})", file=path) from None
+    if root.tag != "robot":
+        raise ModelError(f"not a URDF: the root element is <{root.tag}>, expected <robot>", file=path)
+    links = {link.get("name") for link in root.findall("link")}
+    if not links:
+        raise ModelError("malformed URDF: no <link> element", file=path)
+    for joint in root.findall("joint"):
+        name = joint.get("name")
+        jtype = joint.get("type")
+        if jtype not in ("fixed", "revolute", "continuous", "prismatic", "floating", "planar"):
+            raise ModelError(f"malformed URDF: joint '{name}' has type '{jtype}'", file=path)
+        for tag in ("parent", "child"):
+            el = joint.find(tag)
+            if el is None or el.get("link") not in links:
+                raise ModelError(
+                    f"malformed URDF: joint '{name}' has no valid <{tag} link=...> "
+                    f"(links: {', '.join(sorted(n for n in links if n))})", file=path)
+    try:
+        import yourdfpy
+
+        yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False,
+                           build_collision_scene_graph=False, load_collision_meshes=False)
+    except Exception as exc:  # yourdfpy raises many types on bad input
+        raise ModelError(f"malformed URDF: {type(exc).__name__}: {exc}", file=path) from None
+
+
+def _build_model(urdf: Path, package_dirs: list[str] | None = None) -> pin.Model:
+    _validate_urdf(urdf)
+    try:
+        return pin.buildModelFromUrdf(str(urdf))
+    except Exception as exc:
+        raise ModelError(f"Pinocchio cannot build the model: {exc}", file=urdf) from None
+
+
+class System:
+    """A multibody system with actuated and passive (elastic) joints and named outputs.
+
+    Args:
+        model: the Pinocchio model (a copy is kept).
+        actuated: names of actuated joints (one control each, in this order: ``u``).
+        passive: passive joints with their spring-damper data.
+        outputs: named outputs.
+        gravity: gravity vector [m/s²] in the world frame, shape (3,).
+        plane: ``"xy"`` etc. for planar machines, or ``None``.
+        name: a label; source: the file it came from (for messages).
+        urdf: path of the URDF, kept for visualization.
+    """
+
+    def __init__(self, model: pin.Model, actuated: list[str], passive: list[PassiveJoint],
+                 outputs: list[Output], gravity: np.ndarray | None = None,
+                 plane: str | None = None, name: str = "system", source: Any = None,
+                 urdf: str | None = None, package_dirs: list[str] | None = None) -> None:
+        self.model = model.copy()
+        if gravity is not None:
+            self.model.gravity.linear = np.asarray(gravity, dtype=float)
+        self.data = self.model.createData()
+        self._model0 = self.model.copy()  # gravity-free copy for mass-matrix derivatives
+        self._model0.gravity.linear = np.zeros(3)
+        self._data0 = self._model0.createData()
+        self.name = name
+        self.source = source
+        self.urdf = urdf
+        self.package_dirs = package_dirs or []
+        self.plane = plane
+        self.nq, self.nv = self.model.nq, self.model.nv
+        self.is_euclidean = self.nq == self.nv
+        joints = self.joint_names
+        for j in actuated:
+            if j not in joints:
+                raise UnknownNameError("joint", j, joints, file=source, field="actuated")
+        for p in passive:
+            if p.name not in joints:
+                raise UnknownNameError("joint", p.name, joints, file=source, field="passive")
+        both = set(actuated) & {p.name for p in passive}
+        if both:
+            raise ConfigError(f"joint(s) {', '.join(sorted(both))} both actuated and passive",
+                              file=source, field="passive")
+        missing = [j for j in joints if j not in actuated and j not in {p.name for p in passive}]
+        if missing:
+            raise ConfigError(
+                f"joint(s) {', '.join(missing)} are neither actuated nor passive",
+                file=source, field="passive", expected="every movable joint listed in "
+                "'actuated' or 'passive'")
+        self.actuated = list(actuated)
+        self.passive = list(passive)
+        self.outputs = list(outputs)
+        self.nu = len(self.actuated)
+        self.ny = sum(o.size for o in self.outputs)
+        self.nlam = 0  # loop closures: see the DAE extension
+        # input matrix A (nv, nu) and spring-damper data in tangent coordinates
+        self.A = np.zeros((self.nv, self.nu))
+        for i, j in enumerate(self.actuated):
+            jm = self.model.joints[self.model.getJointId(j)]
+            if jm.nv != 1:
+                raise ConfigError(f"actuated joint '{j}' has {jm.nv} velocity coordinates; "
+                                  "only 1-DOF joints can be actuated", file=source, field="actuated")
+            self.A[jm.idx_v, i] = 1.0
+        self.K = np.zeros(self.nv)
+        self.D = np.zeros(self.nv)
+        self.q_rest = pin.neutral(self.model)
+        for p in self.passive:
+            jm = self.model.joints[self.model.getJointId(p.name)]
+            self.K[jm.idx_v:jm.idx_v + jm.nv] = p.stiffness
+            self.D[jm.idx_v:jm.idx_v + jm.nv] = p.damping
+            if jm.nq == jm.nv:
+                self.q_rest[jm.idx_q:jm.idx_q + jm.nq] = p.rest
+            elif jm.nq == 2 and jm.nv == 1:  # continuous joint: (cos, sin)
+                self.q_rest[jm.idx_q:jm.idx_q + 2] = (math.cos(p.rest), math.sin(p.rest))
+        self.passive_v = np.array([self.model.joints[self.model.getJointId(p.name)].idx_v
+                                   for p in self.passive], dtype=int)
+        self.actuated_v = np.array([self.model.joints[self.model.getJointId(j)].idx_v
+                                    for j in self.actuated], dtype=int)
+        self._elastic = bool(np.any(self.K))
+        _log.debug("system %s: nq=%d nv=%d nu=%d ny=%d", name, self.nq, self.nv, self.nu, self.ny)
+
+    # ------------------------------------------------------------------ names
+    @property
+    def joint_names(self) -> list[str]:
+        """Movable joints in model order (universe and fixed joints excluded)."""
+        return [self.model.names[i] for i in range(1, self.model.njoints)]
+
+    @property
+    def frame_names(self) -> list[str]:
+        return [f.name for f in self.model.frames]
+
+    @property
+    def output_names(self) -> list[str]:
+        return [o.name for o in self.outputs]
+
+    def output_slice(self, name: str) -> slice:
+        """Rows of ``y`` that belong to output ``name``."""
+        start = 0
+        for o in self.outputs:
+            if o.name == name:
+                return slice(start, start + o.size)
+            start += o.size
+        raise UnknownNameError("output", name, self.output_names)
+
+    @property
+    def coordinate_names(self) -> list[str]:
+        """One name per velocity coordinate (joint name, with ``[i]`` for multi-DOF joints)."""
+        names: list[str] = []
+        for j in self.joint_names:
+            nv = self.model.joints[self.model.getJointId(j)].nv
+            names += [j] if nv == 1 else [f"{j}[{i}]" for i in range(nv)]
+        return names
+
+    def output_labels(self) -> list[str]:
+        return [f"{o.name}.{c}" for o in self.outputs for c in o.components]
+
+    # ------------------------------------------------------------- dynamics
+    def elastic_displacement(self, q: np.ndarray) -> np.ndarray:
+        """Tangent displacement from rest, ``difference(q_rest, q)``, shape (nv,)."""
+        if self.is_euclidean:
+            return q - self.q_rest
+        return pin.difference(self.model, self.q_rest, q)
+
+    def dynamics(self, q: np.ndarray, v: np.ndarray, qdd: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Residual ``M qdd + h + K (q - q_rest) + D v - A u`` [N or N m], shape (nv,)."""
+        tau = pin.rnea(self.model, self.data, q, v, qdd)
+        return tau + self.K * self.elastic_displacement(q) + self.D * v - self.A @ u
+
+    def dynamics_derivatives(self, q: np.ndarray, v: np.ndarray,
+                             qdd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Analytic ``(∂r/∂q, ∂r/∂v, ∂r/∂qdd = M)``, each (nv, nv); ``∂r/∂u = -A``."""
+        dq, dv, M = pin.computeRNEADerivatives(self.model, self.data, q, v, qdd)
+        dq = dq.copy()
+        dv = dv.copy()
+        M = M.copy()
+        if self._elastic:
+            if self.is_euclidean:
+                dq[np.diag_indices(self.nv)] += self.K
+            else:
+                Jd = pin.dDifference(self.model, self.q_rest, q, pin.ARG1)
+                dq += self.K[:, None] * Jd
+        dv[np.diag_indices(self.nv)] += self.D
+        return dq, dv, M
+
+    def dynamics_gradient(self, q: np.ndarray, v: np.ndarray, qdd: np.ndarray,
+                          mu: np.ndarray) -> np.ndarray:
+        """``∂(μᵀ r)/∂(q, v, qdd)`` stacked, shape (3 nv,)."""
+        dq, dv, M = self.dynamics_derivatives(q, v, qdd)
+        return np.concatenate([dq.T @ mu, dv.T @ mu, M @ mu])
+
+    def dynamics_hessian(self, q: np.ndarray, v: np.ndarray, qdd: np.ndarray,
+                         mu: np.ndarray, step: float = 1e-6) -> np.ndarray:
+        """Second derivative of ``μᵀ r(q, v, qdd)`` over ``(q, v, qdd)``, shape (3 nv, 3 nv).
+
+        Exact blocks: ``qdd``-``qdd`` is zero (r is linear in qdd); ``qdd``-``q`` is
+        ``∂(M μ)/∂q``, the RNEA derivative at ``(q, 0, μ)`` without gravity; ``v``-``v``
+        comes by polarization of the (quadratic in v) velocity derivative.
+        ``q``-``q`` and ``q``-``v`` are central differences of the analytic gradient
+        along each tangent direction (Pinocchio exposes no second-order RNEA
+        derivative in Python).
+        """
+        nv = self.nv
+        H = np.zeros((3 * nv, 3 * nv))
+        # qdd-q block: d(M mu)/dq
+        dMmu = pin.computeRNEADerivatives(self._model0, self._data0, q, np.zeros(nv), mu)[0]
+        H[2 * nv:, :nv] = dMmu
+        H[:nv, 2 * nv:] = dMmu.T
+        # v-v block: dtau_dv(q, v) is linear in v
+        zero = np.zeros(nv)
+        for j in range(nv):
+            e = zero.copy()
+            e[j] = 1.0
+            dv_e = pin.computeRNEADerivatives(self._model0, self._data0, q, e, zero)[1]
+            H[nv:2 * nv, nv + j] = dv_e.T @ mu
+        # q-q and v-q blocks: central differences of the analytic (q, v) gradient
+        for j in range(nv):
+            e = zero.copy()
+            e[j] = step
+            qp = pin.integrate(self.model, q, e)
+            qm = pin.integrate(self.model, q, -e)
+            gp = self._qv_gradient(qp, v, qdd, mu)
+            gm = self._qv_gradient(qm, v, qdd, mu)
+            col = (gp - gm) / (2 * step)
+            H[:2 * nv, j] = col
+        H[:nv, nv:2 * nv] = H[nv:2 * nv, :nv].T
+        H[:nv, :nv] = 0.5 * (H[:nv, :nv] + H[:nv, :nv].T)
+        return H
+
+    def _qv_gradient(self, q: np.ndarray, v: np.ndarray, qdd: np.ndarray,
+                     mu: np.ndarray) -> np.ndarray:
+        dq, dv, _ = self.dynamics_derivatives(q, v, qdd)
+        return np.concatenate([dq.T @ mu, dv.T @ mu])
+
+    def inverse_dynamics(self, q: np.ndarray, v: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """Generalized force needed for ``qdd`` including springs and dampers, shape (nv,)."""
+        return self.dynamics(q, v, qdd, np.zeros(self.nu))
+
+    # -------------------------------------------------------------- outputs
+    def _kinematics(self, q: np.ndarray) -> None:
+        pin.forwardKinematics(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+
+    def output(self, q: np.ndarray) -> np.ndarray:
+        """Output vector ``y(q)`` [m], shape (ny,)."""
+        self._kinematics(q)
+        return np.concatenate([self.data.oMf[o.frame_id].translation[o.rows] for o in self.outputs]) \
+            if self.outputs else np.zeros(0)
+
+    def output_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """``∂y/∂q`` in tangent coordinates, shape (ny, nv)."""
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+        rows = [pin.getFrameJacobian(self.model, self.data, o.frame_id,
+                                     pin.LOCAL_WORLD_ALIGNED)[o.rows] for o in self.outputs]
+        return np.vstack(rows) if rows else np.zeros((0, self.nv))
+
+    def output_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``y(q)`` and ``∂y/∂q`` from one kinematics pass."""
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+        y = np.concatenate([self.data.oMf[o.frame_id].translation[o.rows] for o in self.outputs])
+        J = np.vstack([pin.getFrameJacobian(self.model, self.data, o.frame_id,
+                                            pin.LOCAL_WORLD_ALIGNED)[o.rows] for o in self.outputs])
+        return y, J
+
+    def output_hessian(self, q: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """``Σ_i w_i ∂²y_i/∂q²`` from Pinocchio's kinematic Hessians, shape (nv, nv)."""
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+        pin.computeJointKinematicHessians(self.model, self.data, q)
+        H = np.zeros((self.nv, self.nv))
+        i = 0
+        for o in self.outputs:
+            Hk = pin.getFrameKinematicHessian(self.model, self.data, o.frame_id,
+                                              pin.LOCAL_WORLD_ALIGNED)
+            Hk = Hk.ravel(order="C").reshape((6, self.nv, self.nv), order="F")
+            for r in o.rows:
+                H += w[i] * Hk[r]
+                i += 1
+        return 0.5 * (H + H.T)
+
+    def frame_velocity_drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """``J̇ v`` for the outputs (classical acceleration at qdd = 0) [m/s²], shape (ny,)."""
+        pin.forwardKinematics(self.model, self.data, q, v, np.zeros(self.nv))
+        pin.updateFramePlacements(self.model, self.data)
+        out = []
+        for o in self.outputs:
+            acc = pin.getFrameClassicalAcceleration(self.model, self.data, o.frame_id,
+                                                    pin.LOCAL_WORLD_ALIGNED)
+            out.append(acc.linear[o.rows])
+        return np.concatenate(out)
+
+    def with_actuated(self, joints: list[str]) -> System:
+        """A copy where ``joints`` (passive here) are actuated too; their springs stay."""
+        passive = [p for p in self.passive if p.name not in joints]
+        extra = [p for p in self.passive if p.name in joints]
+        sys = System(self.model, self.actuated + [p.name for p in extra], passive, self.outputs,
+                     gravity=self.model.gravity.linear, plane=self.plane,
+                     name=self.name + "+actuated", source=self.source, urdf=self.urdf,
+                     package_dirs=self.package_dirs)
+        for p in extra:
+            jm = sys.model.joints[sys.model.getJointId(p.name)]
+            sys.K[jm.idx_v] = p.stiffness
+            sys.D[jm.idx_v] = p.damping
+            sys._elastic = bool(np.any(sys.K))
+        return sys
+
+    # ---------------------------------------------------------------- loading
+    @classmethod
+    def from_file(cls, path: str | Path) -> System:
+        """Load ``system.yaml`` (and the URDF it names, relative to the file)."""
+        path = Path(path)
+        sec = Section(load_yaml(path), path)
+        sec.check_keys(["name", "urdf", "gravity", "plane", "actuated", "passive", "outputs",
+                        "package_dirs", "closures"])
+        if "closures" in sec:
+            raise sec.error("closures", "loop closures are not supported by this formulation yet")
+        urdf_rel = sec.string("urdf")
+        urdf = (path.parent / urdf_rel).resolve()
+        package_dirs = [str((path.parent / p).resolve()) for p in sec.strings("package_dirs", [])]
+        try:
+            model = _build_model(urdf, package_dirs)
+        except ModelError as exc:
+            raise ModelError(f"{exc} (named by field 'urdf' of {path})", file=None) from None
+        gravity = np.array(sec.vector("gravity", [0.0, 0.0, -9.81], size=3))
+        plane = sec.string("plane", None) if sec.raw("plane", None) is not None else None
+        if plane is not None and plane not in _PLANES:
+            raise sec.error("plane", f"got '{plane}'", expected="one of xy, xz, yz")
+        joints = [model.names[i] for i in range(1, model.njoints)]
+        actuated = sec.strings("actuated")
+        for i, j in enumerate(actuated):
+            if j not in joints:
+                raise UnknownNameError("joint", j, joints, file=path, field=f"actuated[{i}]")
+        passive = []
+        psec = sec.section("passive", {})
+        for jname in psec.keys():
+            if jname not in joints:
+                raise UnknownNameError("joint", jname, joints, file=path, field=f"passive.{jname}")
+            jsec = psec.section(jname, {}) if psec.raw(jname) is not None else Section({}, path,
+                                                                                   psec.field(jname))
+            jsec.check_keys(["stiffness", "damping", "rest"])
+            passive.append(PassiveJoint(jname, jsec.number("stiffness", 0.0, low=0.0),
+                                        jsec.number("damping", 0.0, low=0.0),
+                                        jsec.number("rest", 0.0)))
+        frames = [f.name for f in model.frames]
+        outputs = []
+        osec = sec.section("outputs")
+        if not osec.keys():
+            raise osec.error(None, "no outputs defined", expected="at least one named output")
+        for oname in osec.keys():
+            o = osec.section(oname)
+            o.check_keys(["frame", "components"])
+            frame = o.string("frame")
+            if not model.existFrame(frame):
+                raise UnknownNameError("frame", frame, frames, file=path, field=o.field("frame"))
+            comps = o.strings("components")
+            if not comps or len(set(comps)) != len(comps) or any(c not in _AXES for c in comps):
+                raise o.error("components", f"got {comps!r}",
+                              expected="distinct axes among x, y, z")
+            outputs.append(Output(oname, frame, model.getFrameId(frame), tuple(comps)))
+        return cls(model, actuated, passive, outputs, gravity=gravity, plane=plane,
+                   name=sec.string("name", path.parent.name), source=path, urdf=str(urdf),
+                   package_dirs=package_dirs)

@@ -1,0 +1,405 @@
+"""Direct transcription (Eqs. 9–20): the optimal-control problem as one sparse NLP.
+
+Design variables per node ``k`` (Eq. 16), in tangent coordinates for the step:
+``x_k = (q_k, v_k, qdd_k, a_k, λ_k, u_k)``; the iterate stores ``q`` with its
+``nq`` configuration coordinates (Lie-group joints) and steps are retracted with
+Pinocchio's ``integrate``.
+
+Equality constraints ``c(x) = 0``, in this row order:
+
+1. the consistent generalized-α start ``a_1 − qdd_1 = 0`` (optional, default on);
+2. dynamics at every node, Eq. (12): ``M qdd + h + K (q − q_rest) + D v − A u = 0``;
+3. servo constraints at every node, Eq. (3): ``y(q_k) − y_d(t_k) = 0``;
+4. generalized-α formulae on every interval, Eq. (13): velocity, position, pseudo-acceleration.
+
+The sparsity patterns of the constraint Jacobian and of the Lagrangian Hessian are
+built once (:class:`NLP`); each evaluation only fills value arrays.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+import scipy.sparse as sp
+
+from .errors import ConfigError
+from .scheme import GeneralizedAlpha
+
+_log = logging.getLogger(__name__)
+
+HESSIANS = ("exact", "gauss-newton")
+
+
+@dataclass(frozen=True)
+class TranscriptionOptions:
+    """How the problem is discretized.
+
+    Attributes:
+        scheme: the generalized-α parameters (from ρ∞).
+        consistent_start: impose ``a_1 = qdd_1`` (well-posedness, SPEC §1).
+        control_regularization: ``ε`` of the term ``ε Σ h ‖u‖²`` [1/N² s] added to the
+            objective for well-posedness; J is reported without it.
+        hessian: ``"gauss-newton"`` (the objective's exact Hessian, constraint curvature
+            left out: on the reference cases it converges in as many iterations as the
+            full one, at a third of the cost) or ``"exact"`` (plus the curvature of the
+            dynamics and the servo constraints weighted by their multipliers).
+        convexify: clip negative eigenvalues of each node's Hessian block (needed by the
+            ProxSuite backend with ``hessian="exact"``; the KKT backend does not need it).
+    """
+
+    scheme: GeneralizedAlpha = field(default_factory=GeneralizedAlpha)
+    consistent_start: bool = True
+    control_regularization: float = 1e-8
+    hessian: str = "gauss-newton"
+    convexify: bool = False
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.scheme, GeneralizedAlpha):
+            raise ConfigError("scheme must be a GeneralizedAlpha", field="scheme")
+        if not self.control_regularization >= 0:
+            raise ConfigError(f"got {self.control_regularization!r}",
+                              field="regularization.control", expected="a number >= 0")
+        if self.hessian not in HESSIANS:
+            raise ConfigError(f"got {self.hessian!r}", field="solver.hessian",
+                              expected="one of " + ", ".join(HESSIANS))
+
+
+class _Pattern:
+    """A fixed sparsity pattern assembled from blocks; values are filled per evaluation."""
+
+    def __init__(self, shape: tuple[int, int]) -> None:
+        self.shape = shape
+        self._rows: list[np.ndarray] = []
+        self._cols: list[np.ndarray] = []
+        self.slices: dict[str, slice] = {}
+        self.nnz = 0
+
+    def add(self, name: str, rows: np.ndarray, cols: np.ndarray) -> None:
+        rows, cols = np.broadcast_arrays(rows, cols)
+        self._rows.append(rows.ravel())
+        self._cols.append(cols.ravel())
+        self.slices[name] = slice(self.nnz, self.nnz + rows.size)
+        self.nnz += rows.size
+
+    def finalize(self) -> None:
+        rows = np.concatenate(self._rows).astype(np.int64)
+        cols = np.concatenate(self._cols).astype(np.int64)
+        key = cols * self.shape[0] + rows
+        if len(np.unique(key)) != len(key):
+            raise RuntimeError("duplicate entries in a sparsity pattern")
+        self.order = np.lexsort((rows, cols))
+        self.indices = rows[self.order].astype(np.int32)
+        counts = np.bincount(cols, minlength=self.shape[1])
+        self.indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
+        self.rows, self.cols = rows, cols
+        self.data = np.zeros(self.nnz)
+
+    def matrix(self) -> sp.csc_matrix:
+        return sp.csc_matrix((self.data[self.order], self.indices, self.indptr), shape=self.shape)
+
+
+class NLP:
+    """The transcribed problem: ``min f(x)  s.t.  c(x) = 0,  l ≤ C x ≤ u``.
+
+    Build it with :func:`transcribe`. The iterate ``x`` is a flat vector of length
+    ``n_store`` (``q`` with ``nq`` entries per node); steps ``d`` have length ``n``
+    (tangent coordinates). For Euclidean models both coincide.
+    """
+
+    def __init__(self, problem, options: TranscriptionOptions) -> None:
+        self.problem = problem
+        self.options = options
+        self.system = sys = problem.system
+        self.horizon = hz = problem.reference.horizon
+        self.N = N = hz.nodes
+        self.h = hz.step
+        self.t = hz.times
+        self.y_des, self.yd_des, self.ydd_des = problem.reference(self.t)
+        if self.y_des.shape[1] != sys.ny:
+            raise ConfigError(f"the paths give {self.y_des.shape[1]} output components, the "
+                              f"system has {sys.ny}", field="paths")
+        nq, nv, m, nu, ny = sys.nq, sys.nv, sys.nlam, sys.nu, sys.ny
+        self.nq, self.nv, self.m, self.nu, self.ny = nq, nv, m, nu, ny
+        self.nx = 4 * nv + m + nu            # tangent size per node
+        self.nxs = nq + 3 * nv + m + nu      # stored size per node
+        self.n = N * self.nx
+        self.n_store = N * self.nxs
+        self.euclidean = sys.is_euclidean
+        # column offsets (tangent) and storage offsets within a node
+        self.off = {"q": 0, "v": nv, "qdd": 2 * nv, "a": 3 * nv, "lam": 4 * nv, "u": 4 * nv + m}
+        self.soff = {"q": 0, "v": nq, "qdd": nq + nv, "a": nq + 2 * nv, "lam": nq + 3 * nv,
+                     "u": nq + 3 * nv + m}
+        self._objective_setup()
+        self._rows_setup()
+        self._jacobian_setup()
+        self._hessian_setup()
+        self.n_in = 0
+        self.C = sp.csc_matrix((0, self.n))
+        self.lower = np.zeros(0)
+        self.upper = np.zeros(0)
+
+    @property
+    def var_node(self) -> np.ndarray:
+        """Node index of every tangent variable, shape (n,)."""
+        return np.repeat(np.arange(self.N), self.nx)
+
+    @property
+    def row_node(self) -> np.ndarray:
+        """Node index of every equality row, shape (n_eq,) (interval k → node k)."""
+        rn = np.empty(self.n_eq, dtype=np.int64)
+        if "start" in self.row:
+            rn[self.row["start"]] = 0
+        rn[self.row["dyn"]] = np.repeat(np.arange(self.N), self.nv)
+        rn[self.row["servo"]] = np.repeat(np.arange(self.N), self.ny)
+        rn[self.row["ga"]] = np.repeat(np.arange(self.N - 1), 3 * self.nv)
+        return rn
+
+    # ------------------------------------------------------------- layout
+    def cols(self, block: str, size: int) -> np.ndarray:
+        """Column indices (N, size) of a block in every node."""
+        return (np.arange(self.N)[:, None] * self.nx + self.off[block] + np.arange(size)[None, :])
+
+    def split(self, x: np.ndarray) -> dict[str, np.ndarray]:
+        """Views ``q (N, nq), v, qdd, a (N, nv), lam (N, m), u (N, nu)`` into ``x``."""
+        X = x.reshape(self.N, self.nxs)
+        s = self.soff
+        return {"q": X[:, s["q"]:s["v"]], "v": X[:, s["v"]:s["qdd"]], "qdd": X[:, s["qdd"]:s["a"]],
+                "a": X[:, s["a"]:s["lam"]], "lam": X[:, s["lam"]:s["u"]], "u": X[:, s["u"]:]}
+
+    def join(self, q, v, qdd, a, lam, u) -> np.ndarray:
+        """Flat iterate from the per-node arrays."""
+        return np.hstack([q, v, qdd, a, lam, u]).ravel().copy()
+
+    def retract(self, x: np.ndarray, d: np.ndarray, alpha: float = 1.0) -> np.ndarray:
+        """``x ⊕ α d``: additive except for ``q``, which is integrated on the configuration manifold."""
+        if self.euclidean:
+            return x + alpha * d
+        X = x.reshape(self.N, self.nxs).copy()
+        Dm = d.reshape(self.N, self.nx)
+        nq, nv = self.nq, self.nv
+        for k in range(self.N):
+            X[k, :nq] = pin.integrate(self.system.model, X[k, :nq], alpha * Dm[k, :nv])
+        X[:, nq:] += alpha * Dm[:, nv:]
+        return X.ravel()
+
+    # ---------------------------------------------------------- objective
+    def _objective_setup(self) -> None:
+        sys = self.system
+        wq = np.zeros(self.nv)
+        wu = np.zeros(self.nu)
+        for term in self.problem.objectives:
+            for block, idx, w in term.weights(sys):
+                (wq if block == "q" else wu)[idx] += w
+        self.wq, self.wu = wq, wu
+        self.node_weight = np.full(self.N, self.h)
+        self.node_weight[-1] = 0.0  # Eq. (11): Σ_{k=1}^{N-1} h L(x_k)
+
+    def _displacement(self, q: np.ndarray) -> np.ndarray:
+        if self.euclidean:
+            return q - self.system.q_rest
+        return np.array([self.system.elastic_displacement(qk) for qk in q])
+
+    def objective(self, x: np.ndarray, regularized: bool = True) -> float:
+        """``J = Σ_{k<N} h (Σ w_q e² + Σ w_u u²)`` [+ ``ε Σ h ‖u‖²`` when ``regularized``]."""
+        z = self.split(x)
+        e = self._displacement(z["q"])
+        wu = self.wu + (self.options.control_regularization if regularized else 0.0)
+        per_node = (e**2) @ self.wq + (z["u"] ** 2) @ wu
+        return float(self.node_weight @ per_node)
+
+    def objective_gradient(self, x: np.ndarray) -> np.ndarray:
+        z = self.split(x)
+        e = self._displacement(z["q"])
+        wu = self.wu + self.options.control_regularization
+        G = np.zeros((self.N, self.nx))
+        G[:, :self.nv] = 2 * self.node_weight[:, None] * self.wq[None, :] * e
+        G[:, self.off["u"]:] = 2 * self.node_weight[:, None] * wu[None, :] * z["u"]
+        return G.ravel()
+
+    # -------------------------------------------------------- constraints
+    def _rows_setup(self) -> None:
+        N, nv, ny = self.N, self.nv, self.ny
+        r = 0
+        self.row = {}
+        if self.options.consistent_start:
+            self.row["start"] = slice(r, r + nv)
+            r += nv
+        self.row["dyn"] = slice(r, r + N * nv)
+        r += N * nv
+        self.row["servo"] = slice(r, r + N * ny)
+        r += N * ny
+        self.row["ga"] = slice(r, r + (N - 1) * 3 * nv)
+        r += (N - 1) * 3 * nv
+        self.n_eq = r
+
+    def constraints(self, x: np.ndarray) -> np.ndarray:
+        """The equality-constraint vector ``c(x)``, shape (n_eq,)."""
+        return self._evaluate(x, jacobian=False)[0]
+
+    def _evaluate(self, x: np.ndarray, jacobian: bool):
+        sys = self.system
+        z = self.split(x)
+        N, nv = self.N, self.nv
+        c = np.empty(self.n_eq)
+        if self.options.consistent_start:
+            c[self.row["start"]] = z["a"][0] - z["qdd"][0]
+        R = np.empty((N, nv))
+        Y = np.empty((N, self.ny))
+        if jacobian:
+            dq = np.empty((N, nv, nv))
+            dv = np.empty((N, nv, nv))
+            Mm = np.empty((N, nv, nv))
+            Jy = np.empty((N, self.ny, nv))
+        for k in range(N):
+            qk, vk, ak = z["q"][k], z["v"][k], z["qdd"][k]
+            R[k] = sys.dynamics(qk, vk, ak, z["u"][k])
+            if jacobian:
+                dq[k], dv[k], Mm[k] = sys.dynamics_derivatives(qk, vk, ak)
+                Y[k], Jy[k] = sys.output_and_jacobian(qk)
+            else:
+                Y[k] = sys.output(qk)
+        c[self.row["dyn"]] = R.ravel()
+        c[self.row["servo"]] = (Y - self.y_des).ravel()
+        c[self.row["ga"]] = self._ga_residual(z).ravel()
+        if not jacobian:
+            return c, None
+        P = self.jac
+        P.data[P.slices["dyn_q"]] = dq.ravel()
+        P.data[P.slices["dyn_v"]] = dv.ravel()
+        P.data[P.slices["dyn_qdd"]] = Mm.ravel()
+        P.data[P.slices["servo_q"]] = Jy.ravel()
+        if not self.euclidean:
+            J0 = np.empty((N - 1, nv, nv))
+            J1 = np.empty((N - 1, nv, nv))
+            for k in range(N - 1):
+                J0[k] = pin.dDifference(sys.model, z["q"][k], z["q"][k + 1], pin.ARG0)
+                J1[k] = pin.dDifference(sys.model, z["q"][k], z["q"][k + 1], pin.ARG1)
+            P.data[P.slices["ga_q0"]] = J0.ravel()
+            P.data[P.slices["ga_q1"]] = J1.ravel()
+        return c, P.matrix()
+
+    def _ga_residual(self, z) -> np.ndarray:
+        s = self.options.scheme
+        h = self.h
+        q, v, qdd, a = z["q"], z["v"], z["qdd"], z["a"]
+        rv = v[1:] - v[:-1] - (1 - s.gamma) * h * a[:-1] - s.gamma * h * a[1:]
+        if self.euclidean:
+            dq = q[1:] - q[:-1]
+        else:
+            dq = np.array([pin.difference(self.system.model, q[k], q[k + 1])
+                           for k in range(self.N - 1)])
+        rq = dq - h * v[:-1] - (0.5 - s.beta) * h**2 * a[:-1] - s.beta * h**2 * a[1:]
+        ra = (1 - s.alpha_m) * a[1:] + s.alpha_m * a[:-1] - (1 - s.alpha_f) * qdd[1:] \
+            - s.alpha_f * qdd[:-1]
+        return np.stack([rv, rq, ra], axis=1)  # (N-1, 3, nv)
+
+    def constraints_and_jacobian(self, x: np.ndarray) -> tuple[np.ndarray, sp.csc_matrix]:
+        """``c(x)`` and its sparse Jacobian ``∂c/∂x`` (n_eq, n) in the fixed pattern."""
+        return self._evaluate(x, jacobian=True)
+
+    def _jacobian_setup(self) -> None:
+        N, nv, ny = self.N, self.nv, self.ny
+        s = self.options.scheme
+        h = self.h
+        P = _Pattern((self.n_eq, self.n))
+        ar = np.arange
+        const: dict[str, np.ndarray] = {}
+        if self.options.consistent_start:
+            r0 = self.row["start"].start + ar(nv)
+            P.add("start_a", r0, self.off["a"] + ar(nv))
+            P.add("start_qdd", r0, self.off["qdd"] + ar(nv))
+            const["start_a"] = np.ones(nv)
+            const["start_qdd"] = -np.ones(nv)
+        rd = self.row["dyn"].start + (ar(N)[:, None] * nv + ar(nv)[None, :])  # (N, nv)
+        for name, blk in (("dyn_q", "q"), ("dyn_v", "v"), ("dyn_qdd", "qdd")):
+            P.add(name, rd[:, :, None], self.cols(blk, nv)[:, None, :])
+        Ai, Aj = np.nonzero(self.system.A)
+        if len(Ai):
+            P.add("dyn_u", rd[:, Ai], self.cols("u", self.nu)[:, Aj])
+            const["dyn_u"] = np.tile(-self.system.A[Ai, Aj], N)
+        rs = self.row["servo"].start + (ar(N)[:, None] * ny + ar(ny)[None, :])
+        P.add("servo_q", rs[:, :, None], self.cols("q", nv)[:, None, :])
+        # generalized-alpha rows: (N-1, 3, nv)
+        rg = self.row["ga"].start + (ar(N - 1)[:, None, None] * 3 * nv + ar(3)[None, :, None] * nv
+                                     + ar(nv)[None, None, :])
+        rv, rq, ra = rg[:, 0], rg[:, 1], rg[:, 2]
+        c0 = lambda b: self.cols(b, nv)[:-1]  # noqa: E731
+        c1 = lambda b: self.cols(b, nv)[1:]  # noqa: E731
+        entries = [
+            ("ga_v_v1", rv, c1("v"), 1.0), ("ga_v_v0", rv, c0("v"), -1.0),
+            ("ga_v_a0", rv, c0("a"), -(1 - s.gamma) * h), ("ga_v_a1", rv, c1("a"), -s.gamma * h),
+            ("ga_q_v0", rq, c0("v"), -h),
+            ("ga_q_a0", rq, c0("a"), -(0.5 - s.beta) * h**2), ("ga_q_a1", rq, c1("a"), -s.beta * h**2),
+            ("ga_a_a1", ra, c1("a"), 1 - s.alpha_m), ("ga_a_a0", ra, c0("a"), s.alpha_m),
+            ("ga_a_qdd1", ra, c1("qdd"), -(1 - s.alpha_f)), ("ga_a_qdd0", ra, c0("qdd"), -s.alpha_f),
+        ]
+        if self.euclidean:
+            entries += [("ga_q1", rq, c1("q"), 1.0), ("ga_q0", rq, c0("q"), -1.0)]
+        else:
+            P.add("ga_q0", rq[:, :, None], c0("q")[:, None, :])
+            P.add("ga_q1", rq[:, :, None], c1("q")[:, None, :])
+        for name, rows, cols, val in entries:
+            P.add(name, rows, cols)
+            const[name] = np.full(rows.size, val)
+        P.finalize()
+        for name, val in const.items():
+            P.data[P.slices[name]] = val
+        self.jac = P
+
+    # ------------------------------------------------------------ Hessian
+    def _hessian_setup(self) -> None:
+        N, nv, nu = self.N, self.nv, self.nu
+        P = _Pattern((self.n, self.n))
+        if self.options.hessian == "exact":
+            blk = np.concatenate([self.cols("q", nv), self.cols("v", nv), self.cols("qdd", nv)], axis=1)
+            P.add("node", blk[:, :, None], blk[:, None, :])
+        else:
+            P.add("node", self.cols("q", nv), self.cols("q", nv))
+        P.add("u", self.cols("u", nu), self.cols("u", nu))
+        P.finalize()
+        self.hess = P
+
+    def lagrangian_hessian(self, x: np.ndarray, y: np.ndarray) -> sp.csc_matrix:
+        """``∇²(f + yᵀ c)`` (objective exact; constraint curvature when ``hessian="exact"``),
+        per-node blocks convexified when ``convexify``. Shape (n, n)."""
+        sys = self.system
+        N, nv = self.N, self.nv
+        z = self.split(x)
+        wt = self.node_weight
+        wu = self.wu + self.options.control_regularization
+        P = self.hess
+        hq = 2 * wt[:, None] * self.wq[None, :]                         # (N, nv)
+        if self.options.hessian == "exact":
+            mu = y[self.row["dyn"]].reshape(N, nv)
+            nu_ = y[self.row["servo"]].reshape(N, self.ny)
+            B = np.empty((N, 3 * nv, 3 * nv))
+            for k in range(N):
+                qk = z["q"][k]
+                B[k] = sys.dynamics_hessian(qk, z["v"][k], z["qdd"][k], mu[k])
+                B[k, :nv, :nv] += sys.output_hessian(qk, nu_[k])
+            idx = np.arange(nv)
+            B[:, idx, idx] += hq
+            if self.options.convexify:
+                B = _clip_psd(B)
+            P.data[P.slices["node"]] = B.ravel()
+        else:
+            P.data[P.slices["node"]] = hq.ravel()
+        P.data[P.slices["u"]] = (2 * wt[:, None] * wu[None, :]).ravel()
+        return P.matrix()
+
+
+def _clip_psd(B: np.ndarray, floor: float = 0.0) -> np.ndarray:
+    """Project each symmetric block of the stack ``B`` onto ``{λ ≥ floor}``."""
+    w, V = np.linalg.eigh(B)
+    if np.all(w >= floor):
+        return B
+    w = np.maximum(w, floor)
+    return np.einsum("kij,kj,klj->kil", V, w, V)
+
+
+def transcribe(problem, options: TranscriptionOptions | None = None) -> NLP:
+    """Build the sparse NLP of ``problem`` with the given transcription options."""
+    return NLP(problem, options or TranscriptionOptions())

@@ -1,0 +1,11 @@
+# Planar serial manipulator with one passive joint (paper §3.1, Table 1).
+name: serial_cart
+urdf: robot.urdf
+gravity: [0.0, 0.0, 0.0]     # horizontal plane
+plane: xy
+actuated: [cart_x, joint1, joint2]        # u = (F [N], T1 [N m], T2 [N m])
+passive:
+  joint3: {stiffness: 50.0, damping: 0.25, rest: 0.0}   # beta: c [N m/rad], d [N m s/rad]
+outputs:
+  cart: {frame: cart, components: [x]}     # x_cart [m]
+  tip: {frame: tip, components: [x, y]}    # (EF_x, EF_y) [m]
