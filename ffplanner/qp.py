@@ -100,20 +100,31 @@ class KKTQP:
         p = self.perm
         Kp = K[p][:, p].tocsc()
         rhs = np.concatenate([-g, b])[p]
-        try:
-            lu = spl.splu(Kp, permc_spec="NATURAL", diag_pivot_thresh=0.1,
-                          options={"SymmetricMode": False})
-            sol_p = lu.solve(rhs)
-        except RuntimeError:
-            return QPSolution(np.zeros(self.n), np.zeros(self.m), np.zeros(0), "failed", 0,
-                              time.perf_counter() - t0)
+        # a singular KKT matrix (a direction of zero curvature in the null space of A)
+        # is retried with a small primal regularization δ I, as interior-point codes do
+        attempts = 0
+        lu = None
+        for delta in (0.0, 1e-10, 1e-8, 1e-6):
+            attempts += 1
+            Kd = Kp if delta == 0.0 else (Kp + sp.diags(
+                np.where(p < self.n, delta, 0.0))).tocsc()
+            try:
+                lu = spl.splu(Kd, permc_spec="NATURAL", diag_pivot_thresh=0.1,
+                              options={"SymmetricMode": False})
+                break
+            except RuntimeError:
+                continue
+        if lu is None:
+            return QPSolution(np.zeros(self.n), np.zeros(self.m), np.zeros(0), "failed",
+                              attempts, time.perf_counter() - t0)
+        sol_p = lu.solve(rhs)
         sol = np.empty_like(sol_p)
         sol[p] = sol_p
         # one step of iterative refinement
         res = np.concatenate([-g, b]) - K @ sol
         sol += _perm_solve(lu, res, p)
         status = "solved" if np.all(np.isfinite(sol)) else "failed"
-        return QPSolution(sol[:self.n], sol[self.n:], np.zeros(0), status, 1,
+        return QPSolution(sol[:self.n], sol[self.n:], np.zeros(0), status, attempts,
                           time.perf_counter() - t0)
 
 
