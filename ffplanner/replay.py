@@ -1,0 +1,411 @@
+"""Independent replay of a planned feed-forward.
+
+The planned controls ``u_k`` are applied to the *forward* dynamics of the machine and
+integrated by an adaptive SciPy integrator at tight tolerance, from the planned
+initial state ``(q_1, v_1)``. Nothing of the transcription is reused: the
+accelerations come from Pinocchio's articulated-body algorithm (ABA) with the
+spring-damper forces of the passive joints added by hand,
+
+    qdd = ABA(q, v, tau),   tau = A u(t) - K (q - q_rest) - D v   [N or N m].
+
+``u(t)`` is interpolated **piecewise linearly** between the nodes: the
+generalized-α transcription enforces the equations of motion at the nodes only, with
+``u_k`` paired with ``qdd_k`` at ``t_k``, so the linear interpolant is the
+second-order-consistent one (its error, ``O(h²)``, is of the order of the scheme's).
+The integration restarts at every node (the interpolant has kinks there), so the
+integrator never steps across a kink.
+
+The output deviation ``y(q(t)) - y_d(t)`` is reported per output component and per
+named output (Euclidean norm of its components), max and RMS over the samples. At
+the nodes ``y_d`` is the planned ``y_des`` exactly; between nodes it needs the
+task's :class:`~ffplanner.paths.Reference` (pass ``reference=``).
+
+Optional weak PD feedback on the actuated joints, ``u = u_ff + kp (q_p - q) + kd (v_p -
+v)`` on the actuated coordinates, with ``q_p, v_p`` the planned trajectory (cubic
+Hermite between nodes), compares feed-forward + feedback with feedback alone.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from scipy.integrate import solve_ivp
+
+from .errors import ConfigError, FFPlannerError
+from .result import Result
+from .system import System
+
+_log = logging.getLogger(__name__)
+
+METHODS = ("DOP853", "Radau", "RK45", "LSODA", "BDF")
+
+
+@dataclass(frozen=True)
+class ReplayOptions:
+    """How to replay.
+
+    Attributes:
+        method: SciPy ``solve_ivp`` method (``DOP853`` explicit, ``Radau`` implicit).
+        rtol, atol: integrator tolerances (relative, absolute in SI units).
+        kp: PD stiffness on the actuated joints [N/m or N m/rad], scalar or one per actuator.
+        kd: PD damping on the actuated joints [N s/m or N m s/rad], scalar or per actuator.
+        feedforward: apply the planned ``u`` (``False``: feedback alone).
+        samples_per_interval: output samples per grid interval (1: the nodes only; more
+            needs a reference).
+    """
+
+    method: str = "DOP853"
+    rtol: float = 1e-10
+    atol: float = 1e-10
+    kp: float | tuple[float, ...] = 0.0
+    kd: float | tuple[float, ...] = 0.0
+    feedforward: bool = True
+    samples_per_interval: int = 1
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ConfigError(f"got {self.method!r}", field="method",
+                              expected="one of " + ", ".join(METHODS))
+        for name in ("rtol", "atol"):
+            val = getattr(self, name)
+            if not (isinstance(val, (int, float)) and 0 < val < 1):
+                raise ConfigError(f"got {val!r}", field=name, expected="a number in (0, 1)")
+        for name in ("kp", "kd"):
+            val = np.atleast_1d(np.asarray(getattr(self, name), dtype=float))
+            if not np.all(np.isfinite(val)) or np.any(val < 0):
+                raise ConfigError(f"got {getattr(self, name)!r}", field=name,
+                                  expected="gains >= 0 (a number or one per actuator)")
+        if isinstance(self.samples_per_interval, bool) or int(self.samples_per_interval) != \
+                self.samples_per_interval or self.samples_per_interval < 1:
+            raise ConfigError(f"got {self.samples_per_interval!r}", field="samples_per_interval",
+                              expected="an integer >= 1")
+
+    @property
+    def has_feedback(self) -> bool:
+        return bool(np.any(np.asarray(self.kp) > 0) or np.any(np.asarray(self.kd) > 0))
+
+
+@dataclass
+class ReplayResult:
+    """A replay: samples ``t`` (M,) [s], states ``q`` (M, nq), ``v`` (M, nv), applied
+    controls ``u`` (M, nu), outputs ``y`` and desired ``y_des`` (M, ny) [m] and their
+    difference ``error`` (M, ny) [m]; ``stats`` holds max/RMS per output."""
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    u: np.ndarray
+    y: np.ndarray
+    y_des: np.ndarray
+    output_labels: list[str]
+    output_groups: dict[str, list[int]]
+    options: ReplayOptions
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def error(self) -> np.ndarray:
+        return self.y - self.y_des
+
+    def max_deviation(self, output: str) -> float:
+        """Max over time of the deviation norm of named output ``output`` [m]."""
+        return float(self.stats["outputs"][output]["max"])
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-able summary (statistics, options, and the per-sample deviations)."""
+        o = self.options
+        return {
+            "options": {"method": o.method, "rtol": o.rtol, "atol": o.atol,
+                        "kp": np.atleast_1d(o.kp).tolist(), "kd": np.atleast_1d(o.kd).tolist(),
+                        "feedforward": o.feedforward,
+                        "samples_per_interval": o.samples_per_interval,
+                        "interpolation": "piecewise linear u between nodes"},
+            **self.stats,
+            "series": {"t": self.t.tolist(),
+                       "error": {lab: self.error[:, i].tolist()
+                                 for i, lab in enumerate(self.output_labels)}},
+        }
+
+
+def _gains(val, nu: int, name: str) -> np.ndarray:
+    g = np.atleast_1d(np.asarray(val, dtype=float))
+    if g.size == 1:
+        return np.full(nu, float(g[0]))
+    if g.size != nu:
+        raise ConfigError(f"got {g.size} values", field=name,
+                          expected=f"one number or {nu} (one per actuator)")
+    return g
+
+
+def check_consistency(system: System, result: Result, tol: float = 1e-6) -> float:
+    """Check that ``system`` reproduces the planned dynamics at the nodes.
+
+    Returns the max dynamics residual [N or N m] scaled by ``1 + max|A u|``.
+
+    Raises:
+        ConfigError: the names or sizes differ from the run, or the residual exceeds
+            ``tol`` (the run was planned with other system data, or did not converge).
+    """
+    if system.joint_names != list(result.joint_names):
+        raise ConfigError(f"the system's joints {system.joint_names} are not the run's "
+                          f"{list(result.joint_names)}", field="system",
+                          expected="the system the run was planned with")
+    if list(system.actuated) != list(result.actuator_names):
+        raise ConfigError(f"the system's actuators {system.actuated} are not the run's "
+                          f"{list(result.actuator_names)}", field="system",
+                          expected="the system the run was planned with")
+    if system.output_labels() != list(result.output_names):
+        raise ConfigError(f"the system's outputs {system.output_labels()} are not the run's "
+                          f"{list(result.output_names)}", field="system",
+                          expected="the system the run was planned with")
+    res = np.array([system.dynamics(result.q[k], result.v[k], result.qdd[k], result.u[k])
+                    for k in range(len(result.t))])
+    scale = 1.0 + float(np.abs(result.u).max())
+    worst = float(np.abs(res).max()) / scale
+    if worst > tol:
+        k = int(np.unravel_index(np.argmax(np.abs(res)), res.shape)[0])
+        raise ConfigError(
+            f"the system does not reproduce the planned dynamics: residual {worst:.3e} "
+            f"(relative) at node {k}, t = {result.t[k]:.4f} s; the run was planned with other "
+            "stiffness/damping/model data or did not converge", field="system",
+            expected="the system (and sweep overrides) the run was planned with")
+    return worst
+
+
+def replay(result: Result, system: System, options: ReplayOptions | None = None,
+           reference=None, check: bool = True) -> ReplayResult:
+    """Integrate the forward dynamics under the planned controls of ``result``.
+
+    Args:
+        result: a planned run (nodes ``t`` (N,), ``q``, ``v``, ``u`` ...).
+        system: the system it was planned for (checked unless ``check=False``).
+        options: integrator, gains and sampling.
+        reference: the task's reference ``y_d(t)`` (needed when
+            ``samples_per_interval > 1``; otherwise ``result.y_des`` is used at the nodes).
+
+    Returns:
+        The replay with deviation statistics in ``stats``: ``labels`` (per component)
+        and ``outputs`` (per named output: norm of its components), each with ``max``
+        and ``rms`` [m], ``t_max`` [s]; ``final_state_error``; ``nfev``; ``wall_time_s``.
+
+    Raises:
+        ConfigError: bad options or a system that does not match the run.
+        FFPlannerError: the integrator fails (e.g. the state blows up).
+    """
+    options = options or ReplayOptions()
+    if system.nlam:
+        raise FFPlannerError("replay of closed-loop (DAE) systems is not implemented yet")
+    if not system.is_euclidean:
+        raise FFPlannerError("replay supports Euclidean configuration spaces (nq == nv) only; "
+                             f"this system has nq = {system.nq}, nv = {system.nv}")
+    if options.samples_per_interval > 1 and reference is None:
+        raise ConfigError("sampling between nodes needs the task's reference y_d(t)",
+                          field="samples_per_interval", expected="1, or pass the task")
+    if check:
+        check_consistency(system, result)
+    wall0 = time.perf_counter()
+    model = system.model
+    data = model.createData()
+    nq, nu = system.nq, system.nu
+    A, K, D, q_rest = system.A, system.K, system.D, system.q_rest
+    kp = _gains(options.kp, nu, "kp")
+    kd = _gains(options.kd, nu, "kd")
+    act = system.actuated_v
+    feedback = options.has_feedback
+    tk, Q, V, QDD, U = result.t, result.q, result.v, result.qdd, result.u
+    ff = 1.0 if options.feedforward else 0.0
+    N = len(tk)
+    m = options.samples_per_interval
+    ts = [np.array([tk[0]])]
+    zs = [np.concatenate([Q[0], V[0]])[:, None]]
+    z = zs[0][:, 0].copy()
+    nfev = 0
+
+    for k in range(N - 1):
+        t0, t1 = float(tk[k]), float(tk[k + 1])
+        h = t1 - t0
+        u0, du = U[k], U[k + 1] - U[k]
+
+        def rhs(t, zz, k=k, t0=t0, h=h, u0=u0, du=du):
+            q, v = zz[:nq], zz[nq:]
+            s = (t - t0) / h
+            u = ff * (u0 + s * du)
+            if feedback:
+                qr, vr = _planned_state(Q, V, QDD, k, s, h)
+                u = u + kp * (qr[act] - q[act]) + kd * (vr[act] - v[act])
+            tau = A @ u - K * (q - q_rest) - D * v
+            qdd = pin.aba(model, data, q, v, tau)
+            return np.concatenate([v, qdd])
+
+        t_eval = np.linspace(t0, t1, m + 1)[1:]
+        t_eval[-1] = t1
+        sol = solve_ivp(rhs, (t0, t1), z, method=options.method, rtol=options.rtol,
+                        atol=options.atol, t_eval=t_eval)
+        nfev += int(sol.nfev)
+        if sol.status != 0 or not np.all(np.isfinite(sol.y)):
+            raise FFPlannerError(f"replay: the integrator failed in [{t0:.4f}, {t1:.4f}] s "
+                                 f"({sol.message})")
+        ts.append(sol.t)
+        zs.append(sol.y)
+        z = sol.y[:, -1].copy()
+    t = np.concatenate(ts)
+    Z = np.concatenate(zs, axis=1).T
+    q, v = Z[:, :nq], Z[:, nq:]
+    y = np.array([system.output(qq) for qq in q])
+    if reference is not None:
+        y_des = reference(t)[0]
+    else:
+        y_des = result.y_des.copy()
+    # applied controls at the samples
+    uu = np.empty((len(t), nu))
+    kk = np.clip(np.searchsorted(tk, t, side="right") - 1, 0, N - 2)
+    for i, (ti, k) in enumerate(zip(t, kk, strict=True)):
+        s = (ti - tk[k]) / (tk[k + 1] - tk[k])
+        u = ff * (U[k] + s * (U[k + 1] - U[k]))
+        if feedback:
+            qr, vr = _planned_state(Q, V, QDD, k, s, tk[k + 1] - tk[k])
+            u = u + kp * (qr[act] - q[i, act]) + kd * (vr[act] - v[i, act])
+        uu[i] = u
+    labels = system.output_labels()
+    groups = {o.name: list(range(system.output_slice(o.name).start,
+                                 system.output_slice(o.name).stop)) for o in system.outputs}
+    out = ReplayResult(t=t, q=q, v=v, u=uu, y=y, y_des=y_des, output_labels=labels,
+                       output_groups=groups, options=options)
+    err = out.error
+    stats: dict[str, Any] = {"labels": {}, "outputs": {}}
+    for i, lab in enumerate(labels):
+        e = np.abs(err[:, i])
+        stats["labels"][lab] = {"max": float(e.max()), "rms": float(np.sqrt(np.mean(e**2))),
+                                "t_max": float(t[int(np.argmax(e))])}
+    for name, idx in groups.items():
+        e = np.linalg.norm(err[:, idx], axis=1)
+        stats["outputs"][name] = {"max": float(e.max()), "rms": float(np.sqrt(np.mean(e**2))),
+                                  "t_max": float(t[int(np.argmax(e))])}
+    node_idx = np.arange(0, len(t), m)
+    stats["max_state_deviation_at_nodes"] = {
+        "q": float(np.abs(q[node_idx] - Q).max()), "v": float(np.abs(v[node_idx] - V).max())}
+    stats["nfev"] = nfev
+    stats["wall_time_s"] = time.perf_counter() - wall0
+    stats["nodes"] = N
+    out.stats = stats
+    _log.info("replay: %s", ", ".join(f"{n} max {s['max']:.3e} m" for n, s in
+                                      stats["outputs"].items()))
+    return out
+
+
+def _planned_state(Q, V, QDD, k, s, h):
+    """Planned ``(q, v)`` inside interval ``k`` at fraction ``s`` (cubic Hermite)."""
+    s2, s3 = s * s, s * s * s
+    h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
+    q = h00 * Q[k] + h10 * h * V[k] + h01 * Q[k + 1] + h11 * h * V[k + 1]
+    v = h00 * V[k] + h10 * h * QDD[k] + h01 * V[k + 1] + h11 * h * QDD[k + 1]
+    return q, v
+
+
+# ----------------------------------------------------------------- run folders
+def system_for_run(run_dir: str | Path, task: str | Path | None = None,
+                   system_file: str | Path | None = None):
+    """The system (and reference, if known) a run folder was planned with.
+
+    Looks, in order, at ``task`` (a task file), ``system_file``, the ``task`` and
+    ``overrides`` recorded in the run's metadata (sweep cases record them), and the
+    ``system.yaml`` beside the run's URDF.
+
+    Returns:
+        ``(result, system, reference_or_None)``.
+
+    Raises:
+        ConfigError: no system can be found.
+    """
+    from .problem import load_task
+
+    run_dir = Path(run_dir)
+    npz = run_dir / "result.npz"
+    if not npz.is_file():
+        raise ConfigError("no result.npz in the run folder", file=run_dir,
+                          expected="a folder written by 'ffplanner plan' or 'ffplanner sweep'")
+    result = Result.load(npz)
+    meta = result.meta
+    if task is None and system_file is None and meta.get("task"):
+        task = meta["task"]
+    if task is not None:
+        t = load_task(task)
+        overrides = meta.get("overrides") or {}
+        if overrides:
+            from .sweep import apply_parameters
+
+            t = apply_parameters(t, overrides)
+        t = t.override(nodes=len(result.t))
+        return result, t.problem.system, t.problem.reference
+    if system_file is None and meta.get("urdf"):
+        cand = Path(meta["urdf"]).parent / "system.yaml"
+        if cand.is_file():
+            system_file = cand
+    if system_file is None:
+        raise ConfigError("cannot tell which system this run was planned with", file=run_dir,
+                          expected="--task TASK or --system SYSTEM")
+    return result, System.from_file(system_file), None
+
+
+def write_replay(run_dir: str | Path, replays: dict[str, ReplayResult],
+                 plot: bool = True) -> list[Path]:
+    """Add ``replay.json`` (and ``replay.png``) to a run folder.
+
+    Each file is written under a temporary name and renamed, so it is complete or
+    absent; nothing else in the folder is touched.
+
+    Args:
+        replays: named replays, e.g. ``{"feedforward": ..., "pd_only": ...}``.
+    """
+    run_dir = Path(run_dir)
+    written = []
+    doc = {name: r.summary() for name, r in replays.items()}
+    path = run_dir / "replay.json"
+    tmp = run_dir / ".replay.json.tmp"
+    tmp.write_text(json.dumps(doc, indent=1) + "\n")
+    os.replace(tmp, path)
+    written.append(path)
+    if plot:
+        png = run_dir / "replay.png"
+        tmp_png = run_dir / ".replay.tmp.png"
+        try:
+            plot_replays(replays, tmp_png)
+            os.replace(tmp_png, png)
+        finally:
+            if tmp_png.exists():
+                tmp_png.unlink()
+        written.append(png)
+    return written
+
+
+def plot_replays(replays: dict[str, ReplayResult], path: str | Path) -> None:
+    """Deviation of each named output over time [mm], one line per replay."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    first = next(iter(replays.values()))
+    groups = first.output_groups
+    fig, axes = plt.subplots(len(groups), 1, figsize=(8, 2.4 * len(groups)), sharex=True,
+                             squeeze=False)
+    for ax, (name, idx) in zip(axes[:, 0], groups.items(), strict=True):
+        for label, r in replays.items():
+            e = np.linalg.norm(r.error[:, idx], axis=1)
+            ax.semilogy(r.t, np.maximum(e, 1e-12) * 1e3,
+                        label=f"{label} (max {e.max() * 1e3:.3g} mm)")
+        ax.set_ylabel(f"|{name} - {name}_d| [mm]")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.suptitle("Replay: output deviation from the desired path")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110, format="png")
+    plt.close(fig)
