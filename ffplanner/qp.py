@@ -5,8 +5,8 @@ convention (``H d + g + Aᵀ y + Cᵀ z = 0``).
 
 - :class:`ProxSuiteQP`: ProxSuite's sparse backend, one object initialized once and
   updated in place (same sparsity); handles inequality rows.
-- :class:`KKTQP`: equality-only QPs by a sparse LU of the KKT matrix, ordered node by
-  node so the factorization is banded and its cost linear in the horizon.
+- :class:`KKTQP`: equality-only QPs by an LU of the KKT matrix, ordered node by node
+  so it is banded (LAPACK band LU; SuperLU as fallback) and its cost linear in the horizon.
 
 Why two: on this problem class the reduced Hessian has curvatures as small as the
 control regularization (``2 h ε ≈ 1e-10``), and ProxSuite's proximal iterations then
@@ -17,15 +17,19 @@ the problem has no inequality rows and ProxSuite otherwise.
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass
 
 import numpy as np
 import proxsuite
+import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
 BACKENDS = ("auto", "proxsuite", "kkt")
+
+_log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -81,54 +85,120 @@ class ProxSuiteQP:
 
 
 class KKTQP:
-    """Equality-constrained QP by one sparse LU of ``[[H, Aᵀ], [A, 0]]``.
+    """Equality-constrained QP by one LU factorization of ``[[H, Aᵀ], [A, 0]]``.
 
     Args:
         var_node: node index of each variable (n,); row_node: node of each equality row.
             Sorting the KKT unknowns by node makes the matrix banded.
+        banded: factorize the banded matrix with LAPACK's ``gbtrf`` (partial pivoting,
+            cost linear in the horizon); ``False`` uses SuperLU on the permuted sparse
+            matrix instead. The band solve also falls back to SuperLU when the band is
+            wide compared with the matrix.
+
+    The sparsity patterns of ``H`` and ``A`` are fixed across SQP iterations: the map
+    from their value arrays into the band storage is built once (and rebuilt if a
+    pattern ever changes).
     """
 
-    def __init__(self, var_node: np.ndarray, row_node: np.ndarray) -> None:
+    def __init__(self, var_node: np.ndarray, row_node: np.ndarray, banded: bool = True) -> None:
         n, m = len(var_node), len(row_node)
         key = np.concatenate([var_node * 2, row_node * 2 + 1]).astype(np.int64)
         self.perm = np.argsort(key, kind="stable")
+        self.inv = np.empty_like(self.perm)
+        self.inv[self.perm] = np.arange(n + m)
         self.n, self.m = n, m
+        self.banded = banded
+        self._sig: tuple | None = None
 
+    # ------------------------------------------------------------ structure
+    def _structure(self, H: sp.csc_matrix, A: sp.csc_matrix) -> None:
+        """Band width and the scatter map ``[H.data, A.data, A.data] -> band storage``."""
+        n = self.n
+        hr = H.indices.astype(np.int64)
+        hc = np.repeat(np.arange(n), np.diff(H.indptr))
+        ar = A.indices.astype(np.int64) + n            # rows of A in the KKT
+        ac = np.repeat(np.arange(n), np.diff(A.indptr))
+        rows = self.inv[np.concatenate([hr, ar, ac])]
+        cols = self.inv[np.concatenate([hc, ac, ar])]
+        size = n + self.m
+        d = rows - cols
+        kl = int(max(d.max(initial=0), 0))
+        ku = int(max(-d.min(initial=0), 0))
+        self.kl, self.ku = kl, ku
+        self.ldab = 2 * kl + ku + 1
+        # use the band only while it is narrow (its storage grows as size * ldab)
+        self.use_band = self.banded and self.ldab * size <= 400 * (len(rows) + size)
+        if self.use_band:
+            self.pos = (kl + ku + rows - cols) * size + cols    # flat index into (ldab, size)
+            self.ab = np.zeros((self.ldab, size), order="C")
+        else:
+            self.rows_p, self.cols_p = rows, cols
+        self._sig = (H.indptr.copy(), H.indices.copy(), A.indptr.copy(), A.indices.copy())
+        _log.debug("KKT %d x %d: band kl=%d ku=%d, %s", size, size, kl, ku,
+                   "LAPACK gbtrf" if self.use_band else "SuperLU")
+
+    def _same_pattern(self, H: sp.csc_matrix, A: sp.csc_matrix) -> bool:
+        if self._sig is None:
+            return False
+        hp, hi, ap, ai = self._sig
+        return (np.array_equal(hp, H.indptr) and np.array_equal(hi, H.indices)
+                and np.array_equal(ap, A.indptr) and np.array_equal(ai, A.indices))
+
+    # ---------------------------------------------------------------- solve
     def solve(self, H, g, A, b, C=None, lo=None, up=None, eps_abs=None) -> QPSolution:
         t0 = time.perf_counter()
-        K = sp.bmat([[H, A.T], [A, None]], format="csc")
+        H = _canonical_csc(H)
+        A = _canonical_csc(A)
+        if not self._same_pattern(H, A):
+            self._structure(H, A)
+        rhs = np.concatenate([-g, b])
         p = self.perm
-        Kp = K[p][:, p].tocsc()
-        rhs = np.concatenate([-g, b])[p]
-        # a singular KKT matrix (a direction of zero curvature in the null space of A)
-        # is retried with a small primal regularization δ I, as interior-point codes do
-        attempts = 0
-        lu = None
-        for delta in (0.0, 1e-10, 1e-8, 1e-6):
-            attempts += 1
-            Kd = Kp if delta == 0.0 else (Kp + sp.diags(
-                np.where(p < self.n, delta, 0.0))).tocsc()
-            try:
-                lu = spl.splu(Kd, permc_spec="NATURAL", diag_pivot_thresh=0.1,
-                              options={"SymmetricMode": False})
-                break
-            except RuntimeError:
-                continue
-        if lu is None:
-            return QPSolution(np.zeros(self.n), np.zeros(self.m), np.zeros(0), "failed",
-                              attempts, time.perf_counter() - t0)
-        sol_p = lu.solve(rhs)
-        sol = np.empty_like(sol_p)
-        sol[p] = sol_p
-        # one step of iterative refinement
-        res = np.concatenate([-g, b]) - K @ sol
-        sol += _perm_solve(lu, res, p)
+        data = np.concatenate([H.data, A.data, A.data])
+        solve_p = self._factor_band(data) if self.use_band else self._factor_splu(data)
+        if solve_p is None:
+            return QPSolution(np.zeros(self.n), np.zeros(self.m), np.zeros(0), "failed", 0,
+                              time.perf_counter() - t0)
+        sol = np.empty_like(rhs)
+        sol[p] = solve_p(rhs[p])
+        # one step of iterative refinement, residual by sparse products
+        d, y = sol[:self.n], sol[self.n:]
+        res = np.concatenate([-g - H @ d - A.T @ y, b - A @ d])
+        corr = np.empty_like(res)
+        corr[p] = solve_p(res[p])
+        sol += corr
         status = "solved" if np.all(np.isfinite(sol)) else "failed"
-        return QPSolution(sol[:self.n], sol[self.n:], np.zeros(0), status, attempts,
+        return QPSolution(sol[:self.n], sol[self.n:], np.zeros(0), status, 1,
                           time.perf_counter() - t0)
 
+    def _factor_band(self, data: np.ndarray):
+        ab = self.ab
+        ab.fill(0.0)
+        ab.ravel()[self.pos] = data
+        lub, piv, info = sla.lapack.dgbtrf(ab, self.kl, self.ku, overwrite_ab=True)
+        if info != 0:
+            return None
+        kl, ku = self.kl, self.ku
 
-def _perm_solve(lu, r: np.ndarray, p: np.ndarray) -> np.ndarray:
-    out = np.empty_like(r)
-    out[p] = lu.solve(r[p])
-    return out
+        def solve_p(r: np.ndarray) -> np.ndarray:
+            x, inf = sla.lapack.dgbtrs(lub, kl, ku, r, piv)
+            return x
+
+        return solve_p
+
+    def _factor_splu(self, data: np.ndarray):
+        size = self.n + self.m
+        Kp = sp.csc_matrix((data, (self.rows_p, self.cols_p)), shape=(size, size))
+        try:
+            lu = spl.splu(Kp, permc_spec="NATURAL", diag_pivot_thresh=0.1,
+                          options={"SymmetricMode": False})
+        except RuntimeError:
+            return None
+        return lu.solve
+
+
+def _canonical_csc(M) -> sp.csc_matrix:
+    M = M if sp.issparse(M) and M.format == "csc" else sp.csc_matrix(M)
+    if not M.has_canonical_format:
+        M = M.copy()
+        M.sum_duplicates()
+    return M

@@ -14,6 +14,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from .errors import ConfigError
 from .qp import BACKENDS, KKTQP, ProxSuiteQP
 
@@ -206,10 +207,15 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
         dphi = float(g @ d) - rho * c1
         alpha = 1.0
         te = time.perf_counter()
+        Jc_new = None
         while True:
             x_new = nlp.retract(x, d, alpha)
             f_new = nlp.objective(x_new)
-            c_new = nlp.constraints(x_new)
+            if alpha == 1.0:
+                # full steps are the rule: evaluate the Jacobian with the residual once
+                c_new, Jc_new = nlp.constraints_and_jacobian(x_new)
+            else:
+                c_new, Jc_new = nlp.constraints(x_new), None
             phi = f_new + rho * float(np.sum(np.abs(c_new)))
             if not opts.line_search or phi <= phi0 + opts.armijo * alpha * min(dphi, 0.0) \
                     or abs(phi - phi0) <= 1e-14 * max(1.0, abs(phi0)):
@@ -230,7 +236,10 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
         te = time.perf_counter()
         f = f_new
         g = nlp.objective_gradient(x)
-        c, Jc = nlp.constraints_and_jacobian(x)
+        if Jc_new is not None:
+            c, Jc = c_new, Jc_new
+        else:
+            c, Jc = nlp.constraints_and_jacobian(x)
         eval_time += time.perf_counter() - te
         viol = max(float(np.max(np.abs(c), initial=0.0)), in_viol(x))
     return SQPResult(x=x, y=y, z=z, status=status, iterations=it, history=history,
