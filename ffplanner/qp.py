@@ -154,10 +154,19 @@ class KKTQP:
         rhs = np.concatenate([-g, b])
         p = self.perm
         data = np.concatenate([H.data, A.data, A.data])
-        solve_p = self._factor_band(data) if self.use_band else self._factor_splu(data)
+        # a singular KKT matrix (a direction of zero curvature in the null space of A)
+        # is retried with a small primal regularization δ I, as interior-point codes do
+        attempts = 0
+        solve_p = None
+        for delta in (0.0, 1e-10, 1e-8, 1e-6):
+            attempts += 1
+            solve_p = (self._factor_band(data, delta) if self.use_band
+                       else self._factor_splu(data, delta))
+            if solve_p is not None:
+                break
         if solve_p is None:
-            return QPSolution(np.zeros(self.n), np.zeros(self.m), np.zeros(0), "failed", 0,
-                              time.perf_counter() - t0)
+            return QPSolution(np.zeros(self.n), np.zeros(self.m), np.zeros(0), "failed",
+                              attempts, time.perf_counter() - t0)
         sol = np.empty_like(rhs)
         sol[p] = solve_p(rhs[p])
         # one step of iterative refinement, residual by sparse products
@@ -167,13 +176,17 @@ class KKTQP:
         corr[p] = solve_p(res[p])
         sol += corr
         status = "solved" if np.all(np.isfinite(sol)) else "failed"
-        return QPSolution(sol[:self.n], sol[self.n:], np.zeros(0), status, 1,
+        return QPSolution(sol[:self.n], sol[self.n:], np.zeros(0), status, attempts,
                           time.perf_counter() - t0)
 
-    def _factor_band(self, data: np.ndarray):
+    def _factor_band(self, data: np.ndarray, delta: float = 0.0):
         ab = self.ab
         ab.fill(0.0)
-        ab.ravel()[self.pos] = data
+        flat = ab.ravel()
+        flat[self.pos] = data
+        if delta:
+            size = self.n + self.m
+            flat[(self.kl + self.ku) * size + self.inv[:self.n]] += delta
         lub, piv, info = sla.lapack.dgbtrf(ab, self.kl, self.ku, overwrite_ab=True)
         if info != 0:
             return None
@@ -185,9 +198,11 @@ class KKTQP:
 
         return solve_p
 
-    def _factor_splu(self, data: np.ndarray):
+    def _factor_splu(self, data: np.ndarray, delta: float = 0.0):
         size = self.n + self.m
         Kp = sp.csc_matrix((data, (self.rows_p, self.cols_p)), shape=(size, size))
+        if delta:
+            Kp = (Kp + sp.diags(np.where(self.perm < self.n, delta, 0.0))).tocsc()
         try:
             lu = spl.splu(Kp, permc_spec="NATURAL", diag_pivot_thresh=0.1,
                           options={"SymmetricMode": False})
