@@ -76,5 +76,23 @@ class ControlEffort(Objective):
         return [("u", i, float(wi)) for i, wi in enumerate(w)]
 
 
+@dataclass(frozen=True)
+class JointMotion(Objective):
+    """``w Σ_j (q_j − q_j^rest)²`` for any joints, actuated or not [1/rad² s or 1/m² s]."""
+
+    joints: tuple[str, ...] = ()
+    weight: float = 1.0
+    name = "joint_motion"
+
+    def weights(self, system):
+        out = []
+        for j in self.joints:
+            if j not in system.joint_names:
+                raise UnknownNameError("joint", j, system.joint_names, field="objective.joints")
+            jm = system.model.joints[system.model.getJointId(j)]
+            out += [("q", jm.idx_v + i, self.weight) for i in range(jm.nv)]
+        return out
+
+
 OBJECTIVES: dict[str, type[Objective]] = {"passive_motion": PassiveMotion,
                                           "control_effort": ControlEffort}

@@ -1,0 +1,122 @@
+"""Every analytic derivative against central finite differences at seeded random states."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from ffplanner import transcribe
+from ffplanner.guess import rigid_guess
+from ffplanner.transcription import TranscriptionOptions
+
+from factories import serial_task
+
+SEEDS = [0, 1, 2]
+
+
+def _state(system, seed):
+    rng = np.random.default_rng(seed)
+    q = pin.randomConfiguration(system.model, -np.ones(system.nq), np.ones(system.nq)) \
+        if system.is_euclidean else pin.randomConfiguration(system.model)
+    q = rng.uniform(-1.5, 1.5, system.nq) if system.is_euclidean else q
+    return q, rng.normal(size=system.nv), rng.normal(size=system.nv), rng.normal(size=system.nu), rng
+
+
+def _fd(fun, x, eps=1e-6):
+    f0 = fun(x)
+    J = np.zeros((np.size(f0), len(x)))
+    for j in range(len(x)):
+        e = np.zeros(len(x))
+        e[j] = eps
+        J[:, j] = (np.ravel(fun(x + e)) - np.ravel(fun(x - e))) / (2 * eps)
+    return J
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_dynamics_derivatives(serial_system, seed):
+    s = serial_system
+    q, v, qdd, u, _ = _state(s, seed)
+    dq, dv, M = s.dynamics_derivatives(q, v, qdd)
+    assert np.allclose(dq, _fd(lambda x: s.dynamics(x, v, qdd, u), q), atol=1e-6, rtol=1e-6)
+    assert np.allclose(dv, _fd(lambda x: s.dynamics(q, x, qdd, u), v), atol=1e-6, rtol=1e-6)
+    assert np.allclose(M, _fd(lambda x: s.dynamics(q, v, x, u), qdd), atol=1e-6, rtol=1e-6)
+    assert np.allclose(-s.A, _fd(lambda x: s.dynamics(q, v, qdd, x), u), atol=1e-8)
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_output_jacobian_and_hessian(serial_system, seed):
+    s = serial_system
+    q, _, _, _, rng = _state(s, seed)
+    J = s.output_jacobian(q)
+    assert np.allclose(J, _fd(s.output, q), atol=1e-8)
+    w = rng.normal(size=s.ny)
+    H = s.output_hessian(q, w)
+    H_fd = _fd(lambda x: s.output_jacobian(x).T @ w, q)
+    assert np.allclose(H, H_fd, atol=1e-6)
+    y2, J2 = s.output_and_jacobian(q)
+    assert np.allclose(y2, s.output(q)) and np.allclose(J2, J)
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_dynamics_hessian(serial_system, seed):
+    s = serial_system
+    q, v, qdd, _, rng = _state(s, seed)
+    mu = rng.normal(size=s.nv)
+    H = s.dynamics_hessian(q, v, qdd, mu)
+    nv = s.nv
+    z0 = np.concatenate([q, v, qdd])
+    H_fd = _fd(lambda z: s.dynamics_gradient(z[:nv], z[nv:2 * nv], z[2 * nv:], mu), z0, eps=1e-5)
+    assert np.allclose(H, H.T, atol=1e-9)
+    assert np.allclose(H, H_fd, atol=1e-5, rtol=1e-5)
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_frame_velocity_drift(serial_system, seed):
+    """J̇ v from Pinocchio against the finite difference of J(q) v along v."""
+    s = serial_system
+    q, v, _, _, _ = _state(s, seed)
+    eps = 1e-6
+    Jdot_v = (s.output_jacobian(q + eps * v) - s.output_jacobian(q - eps * v)) @ v / (2 * eps)
+    assert np.allclose(s.frame_velocity_drift(q, v), Jdot_v, atol=1e-6)
+
+
+def _small_nlp(hessian="gauss-newton", nodes=6):
+    task = serial_task(nodes=nodes)
+    opts = TranscriptionOptions(scheme=task.transcription.scheme, hessian=hessian)
+    nlp = transcribe(task.problem, opts)
+    x0 = rigid_guess(nlp, task.problem.seed)
+    rng = np.random.default_rng(7)
+    return nlp, x0 + 0.05 * rng.normal(size=x0.size), rng
+
+
+def test_nlp_constraint_jacobian():
+    nlp, x, _ = _small_nlp()
+    _, J = nlp.constraints_and_jacobian(x)
+    J_fd = _fd(nlp.constraints, x)
+    assert np.allclose(J.toarray(), J_fd, atol=1e-6, rtol=1e-6)
+
+
+def test_nlp_objective_gradient():
+    nlp, x, _ = _small_nlp()
+    g = nlp.objective_gradient(x)
+    g_fd = _fd(lambda z: np.array([nlp.objective(z)]), x)[0]
+    assert np.allclose(g, g_fd, atol=1e-9)
+
+
+def test_nlp_lagrangian_hessian_exact():
+    nlp, x, rng = _small_nlp("exact")
+    y = rng.normal(size=nlp.n_eq)
+
+    def grad_l(z):
+        _, J = nlp.constraints_and_jacobian(z)
+        return nlp.objective_gradient(z) + J.T @ y
+
+    H = nlp.lagrangian_hessian(x, y).toarray()
+    H_fd = _fd(grad_l, x, eps=1e-5)
+    assert np.allclose(H, H_fd, atol=2e-5, rtol=1e-5)
+
+
+def test_gauss_newton_hessian_is_objective_hessian():
+    nlp, x, rng = _small_nlp("gauss-newton")
+    H = nlp.lagrangian_hessian(x, rng.normal(size=nlp.n_eq)).toarray()
+    H_fd = _fd(nlp.objective_gradient, x)
+    assert np.allclose(H, H_fd, atol=1e-9)
