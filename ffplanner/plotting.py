@@ -1,0 +1,279 @@
+"""Paper-style plots of one run or several comparable runs (PNG, matplotlib Agg).
+
+Four figures, as in Bastos, Seifried & Brüls (2013):
+
+- ``servo_errors.png``: ``|y - y_d|`` per output component vs time, log scale [m];
+- ``joints.png``: the joint coordinates vs time [m or rad];
+- ``phase.png``: the passive joints' phase diagram (β, β̇) with start and end marked
+  (and where the motion starts and ends);
+- ``controls.png``: the controls vs time [N or N m].
+
+In the time plots the pre-actuation ``[t0, t0 + pre]`` and post-actuation
+``[t0 + pre + motion, T]`` intervals (``result.meta``) are shaded. Several results
+overlay in the same axes (one colour per run), e.g. for ρ∞ studies.
+
+matplotlib is imported lazily, with the non-interactive Agg backend.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import tempfile
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .result import Result
+
+_log = logging.getLogger(__name__)
+
+#: error floor for the log-scale servo-error plot (exact zeros cannot be drawn) [m]
+ERROR_FLOOR = 1e-17
+PLOTS = ("servo_errors", "joints", "phase", "controls")
+
+
+def _pyplot():
+    import matplotlib
+
+    if matplotlib.get_backend().lower() != "agg":
+        matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _joint_types(result: Result) -> dict[str, str]:
+    """URDF joint types by name (``prismatic``, ``revolute``, ...), {} if unreadable."""
+    urdf = result.meta.get("urdf")
+    try:
+        root = ET.parse(str(urdf)).getroot() if urdf else None
+    except (OSError, ET.ParseError):
+        root = None
+    if root is None:
+        return {}
+    return {j.get("name"): j.get("type") for j in root.iter("joint")}
+
+
+def _unit(types: dict[str, str], joint: str, kind: str) -> str:
+    """Unit of a joint's coordinate (kind ``q``), velocity (``v``) or effort (``u``)."""
+    t = types.get(joint)
+    if t is None:  # e.g. absolute coordinates "<link>.theta"
+        if joint.endswith(("theta", "angle")):
+            t = "revolute"
+        elif joint.endswith((".x", ".y", ".z")):
+            t = "prismatic"
+    if t == "prismatic":
+        return {"q": "m", "v": "m/s", "u": "N"}[kind]
+    if t in ("revolute", "continuous"):
+        return {"q": "rad", "v": "rad/s", "u": "N m"}[kind]
+    return {"q": "m or rad", "v": "m/s or rad/s", "u": "N or N m"}[kind]
+
+
+def _shade(ax, result: Result) -> None:
+    """Shade the pre- and post-actuation intervals of ``result``."""
+    m = result.meta
+    if not all(k in m for k in ("pre", "motion", "post")):
+        return
+    t0 = float(result.t[0])
+    start, end = t0 + float(m["pre"]), t0 + float(m["pre"]) + float(m["motion"])
+    if m["pre"] > 0:
+        ax.axvspan(t0, start, color="0.85", alpha=0.5, lw=0, zorder=0)
+    if m["post"] > 0:
+        ax.axvspan(end, float(result.t[-1]), color="0.85", alpha=0.5, lw=0, zorder=0)
+
+
+def _grid(n: int, plt, width: float = 7.0, row: float = 1.9):
+    fig, axes = plt.subplots(n, 1, figsize=(width, max(2.6, row * n + 0.6)), sharex=True,
+                             squeeze=False)
+    return fig, list(axes[:, 0])
+
+
+def _styles(results: Sequence[Result], labels: Sequence[str] | None) -> list[tuple[str, str]]:
+    labels = list(labels) if labels is not None else (
+        [""] if len(results) == 1 else [f"run {i + 1}" for i in range(len(results))])
+    colors = [f"C{i % 10}" for i in range(len(results))]
+    return list(zip(colors, labels, strict=True))
+
+
+def _caption(results: Sequence[Result]) -> str:
+    if len(results) == 1:
+        r = results[0]
+        return (f"{r.meta.get('problem', '')}: N = {len(r.t)}, rho_inf = {r.meta.get('rho_inf')}, "
+                f"J = {r.objective:.6g}")
+    return "shaded: pre-/post-actuation of the first run"
+
+
+def servo_error_figure(results: Sequence[Result], labels: Sequence[str] | None = None):
+    """``|y - y_d|`` [m] per output component vs time, log scale."""
+    plt = _pyplot()
+    names = results[0].output_names
+    fig, axes = _grid(len(names), plt)
+    for (color, label), r in zip(_styles(results, labels), results, strict=True):
+        err = np.maximum(np.abs(r.y - r.y_des), ERROR_FLOOR)
+        for i, ax in enumerate(axes):
+            if i < err.shape[1]:
+                ax.semilogy(r.t, err[:, i], color=color, label=label or None)
+    for i, ax in enumerate(axes):
+        ax.set_ylabel(f"|{names[i]} err| [m]")
+        _shade(ax, results[0])
+        ax.grid(True, which="major", alpha=0.3)
+    axes[-1].set_xlabel("time t [s]")
+    axes[0].set_title(f"servo-constraint errors ({_caption(results)}; zeros at {ERROR_FLOOR:g} m)",
+                      fontsize=9)
+    _legend(axes[0], results)
+    fig.tight_layout()
+    return fig
+
+
+def joint_figure(results: Sequence[Result], labels: Sequence[str] | None = None):
+    """The joint coordinates ``q`` vs time (one axis per coordinate)."""
+    plt = _pyplot()
+    names = results[0].coordinate_names
+    types = _joint_types(results[0])
+    fig, axes = _grid(len(names), plt)
+    for (color, label), r in zip(_styles(results, labels), results, strict=True):
+        for i, ax in enumerate(axes):
+            if i < r.q.shape[1]:
+                ax.plot(r.t, r.q[:, i], color=color, label=label or None)
+    passive = set(results[0].passive_names)
+    for i, ax in enumerate(axes):
+        tag = " (passive)" if names[i] in passive else ""
+        ax.set_ylabel(f"{names[i]}{tag}\n[{_unit(types, names[i], 'q')}]", fontsize=8)
+        _shade(ax, results[0])
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("time t [s]")
+    axes[0].set_title(f"joint coordinates ({_caption(results)})", fontsize=9)
+    _legend(axes[0], results)
+    fig.tight_layout()
+    return fig
+
+
+def control_figure(results: Sequence[Result], labels: Sequence[str] | None = None):
+    """The controls ``u`` vs time (one axis per actuator)."""
+    plt = _pyplot()
+    names = results[0].actuator_names
+    types = _joint_types(results[0])
+    fig, axes = _grid(max(len(names), 1), plt)
+    for (color, label), r in zip(_styles(results, labels), results, strict=True):
+        for i, ax in enumerate(axes):
+            if i < r.u.shape[1]:
+                ax.plot(r.t, r.u[:, i], color=color, label=label or None)
+    for i, ax in enumerate(axes):
+        if i < len(names):
+            ax.set_ylabel(f"u {names[i]}\n[{_unit(types, names[i], 'u')}]", fontsize=8)
+        _shade(ax, results[0])
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("time t [s]")
+    axes[0].set_title(f"controls ({_caption(results)})", fontsize=9)
+    _legend(axes[0], results)
+    fig.tight_layout()
+    return fig
+
+
+def phase_data(result: Result) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The phase-diagram data: ``{passive joint: (β (N,), β̇ (N,))}`` [rad, rad/s or m, m/s]."""
+    beta, beta_dot = result.beta, result.beta_dot
+    return {name: (beta[:, i].copy(), beta_dot[:, i].copy())
+            for i, name in enumerate(result.passive_names)}
+
+
+def _motion_nodes(result: Result) -> tuple[int, int] | None:
+    m = result.meta
+    if not all(k in m for k in ("pre", "motion")):
+        return None
+    t0 = float(result.t[0])
+    start, end = t0 + float(m["pre"]), t0 + float(m["pre"]) + float(m["motion"])
+    return int(np.argmin(np.abs(result.t - start))), int(np.argmin(np.abs(result.t - end)))
+
+
+def phase_figure(results: Sequence[Result], labels: Sequence[str] | None = None):
+    """Phase diagram (β, β̇) of every passive joint: one axis each; the trajectory is the
+    first line of each run in its axis, start (o) and end (s) marked, motion start (>)
+    and end (<) marked."""
+    plt = _pyplot()
+    names = results[0].passive_names
+    types = _joint_types(results[0])
+    n = max(len(names), 1)
+    fig, axes = plt.subplots(1, n, figsize=(4.6 * n, 4.2), squeeze=False)
+    axes = list(axes[0])
+    for (color, label), r in zip(_styles(results, labels), results, strict=True):
+        data = phase_data(r)
+        nodes = _motion_nodes(r)
+        for ax, name in zip(axes, names, strict=False):
+            if name not in data:
+                continue
+            b, bd = data[name]
+            ax.plot(b, bd, color=color, label=label or None)
+            ax.plot(b[0], bd[0], "o", color=color, mfc="white", ms=7,
+                    label="start" if r is results[0] else None)
+            ax.plot(b[-1], bd[-1], "s", color=color, ms=6, label="end" if r is results[0] else None)
+            if nodes is not None:
+                ax.plot(b[nodes[0]], bd[nodes[0]], ">", color=color, ms=6,
+                        label="motion starts" if r is results[0] else None)
+                ax.plot(b[nodes[1]], bd[nodes[1]], "<", color=color, ms=6,
+                        label="motion ends" if r is results[0] else None)
+    for ax, name in zip(axes, names, strict=False):
+        ax.set_xlabel(f"β = {name} [{_unit(types, name, 'q')}]")
+        ax.set_ylabel(f"β̇ [{_unit(types, name, 'v')}]")
+        ax.axhline(0, color="0.6", lw=0.6)
+        ax.axvline(0, color="0.6", lw=0.6)
+        ax.grid(True, alpha=0.3)
+        ax.set_title(f"phase diagram of passive joint {name}", fontsize=9)
+        ax.legend(fontsize=7, loc="best")
+    if not names:
+        axes[0].text(0.5, 0.5, "no passive joints", ha="center", va="center",
+                     transform=axes[0].transAxes)
+    fig.tight_layout()
+    return fig
+
+
+def _legend(ax, results: Sequence[Result]) -> None:
+    if len(results) > 1:
+        ax.legend(fontsize=7, loc="best")
+
+
+FIGURES = {"servo_errors": servo_error_figure, "joints": joint_figure, "phase": phase_figure,
+           "controls": control_figure}
+
+
+def _save(fig, path: Path, dpi: int) -> Path:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".png", dir=path.parent)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=dpi)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def plot_runs(folder: Path, results: Sequence[Result], labels: Sequence[str] | None = None,
+              dpi: int = 110) -> list[Path]:
+    """Write the four PNGs for one result or an overlay of several into ``folder``.
+
+    Returns the paths written (``servo_errors.png``, ``joints.png``, ``phase.png``,
+    ``controls.png``).
+    """
+    if not results:
+        raise ValueError("plot_runs needs at least one result")
+    plt = _pyplot()
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    out = []
+    for name, make in FIGURES.items():
+        fig = make(results, labels)
+        try:
+            out.append(_save(fig, folder / f"{name}.png", dpi))
+        finally:
+            plt.close(fig)
+    return out
+
+
+def write_plots(folder: Path, result: Result) -> list[Path]:
+    """Write the plots of ``result`` into ``folder`` (called by ``ffplanner plan``)."""
+    return plot_runs(folder, [result])
