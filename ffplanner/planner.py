@@ -57,7 +57,10 @@ def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
             "control_regularization": nlp.options.control_regularization,
             "consistent_start": nlp.options.consistent_start, "hessian": nlp.options.hessian,
             "max_abs_u": np.abs(z["u"]).max(axis=0).tolist(),
-            "urdf": sys.urdf, "versions": _versions()}
+            "urdf": sys.urdf, "package_dirs": list(sys.package_dirs),
+            "system_file": None if sys.source is None else str(sys.source),
+            "output_frames": {o.name: o.frame for o in sys.outputs}, "plane": sys.plane,
+            "versions": _versions()}
     timings = {"solve_time_s": res.solve_time_s, "setup_time_s": setup_time,
                "qp_time_s": res.qp_time_s, "eval_time_s": res.eval_time_s}
     return Result(t=nlp.t.copy(), q=z["q"].copy(), v=z["v"].copy(), qdd=z["qdd"].copy(),
