@@ -31,6 +31,9 @@ BACKENDS = ("auto", "proxsuite", "kkt")
 
 _log = logging.getLogger(__name__)
 
+#: widest half-band (``max(kl, ku)``) factorized by LAPACK ``gbtrf`` rather than SuperLU
+_BAND_MAX = 48
+
 
 @dataclass
 class QPSolution:
@@ -92,8 +95,7 @@ class KKTQP:
             Sorting the KKT unknowns by node makes the matrix banded.
         banded: factorize the banded matrix with LAPACK's ``gbtrf`` (partial pivoting,
             cost linear in the horizon); ``False`` uses SuperLU on the permuted sparse
-            matrix instead. The band solve also falls back to SuperLU when the band is
-            wide compared with the matrix.
+            matrix instead. Bands wider than 48 (many DOF per node) go to SuperLU too.
 
     The sparsity patterns of ``H`` and ``A`` are fixed across SQP iterations: the map
     from their value arrays into the band storage is built once (and rebuilt if a
@@ -126,8 +128,9 @@ class KKTQP:
         ku = int(max(-d.min(initial=0), 0))
         self.kl, self.ku = kl, ku
         self.ldab = 2 * kl + ku + 1
-        # use the band only while it is narrow (its storage grows as size * ldab)
-        self.use_band = self.banded and self.ldab * size <= 400 * (len(rows) + size)
+        # LAPACK's band LU beats SuperLU up to a half-band of about 48 (measured); wider (many
+        # DOF per node) factorize much faster by SuperLU, which also keeps less storage
+        self.use_band = self.banded and max(kl, ku) <= _BAND_MAX
         if self.use_band:
             self.pos = (kl + ku + rows - cols) * size + cols    # flat index into (ldab, size)
             self.ab = np.zeros((self.ldab, size), order="C")
