@@ -4,8 +4,14 @@ Brüls 2013), generalized-α time discretization and SQP."""
 
 from __future__ import annotations
 
-from .errors import (ConfigError, FFPlannerError, ModelError, SolverError, UnknownNameError,
-                     UnreachablePathError)
+from .errors import (
+                     ConfigError,
+                     FFPlannerError,
+                     ModelError,
+                     SolverError,
+                     UnknownNameError,
+                     UnreachablePathError,
+)
 from .objectives import ControlEffort, Objective, PassiveMotion
 from .paths import Arc, Hold, Horizon, Line, Path, Quintic, Reference, Septic, TimeLaw
 from .planner import build, plan

@@ -3,12 +3,11 @@
 import numpy as np
 import pinocchio as pin
 import pytest
+from factories import serial_task
 
 from ffplanner import transcribe
 from ffplanner.guess import rigid_guess
 from ffplanner.transcription import TranscriptionOptions
-
-from factories import serial_task
 
 SEEDS = [0, 1, 2]
 

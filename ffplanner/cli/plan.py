@@ -12,7 +12,8 @@ from ..result import Result, write_run
 
 _log = logging.getLogger(__name__)
 
-HEADER = f"{'it':>3} {'objective J':>14} {'constraint':>10} {'stationarity':>12} {'step':>6} {'QP it':>5} {'QP ms':>7}"
+HEADER = (f"{'it':>3} {'objective J':>14} {'constraint':>10} {'stationarity':>12} {'step':>6} "
+          f"{'QP it':>5} {'QP ms':>7}")
 
 
 def register(sub) -> None:
