@@ -6,6 +6,8 @@ import logging
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from ..planner import plan
 from ..problem import load_task
 from ..result import Result, write_run
@@ -26,6 +28,10 @@ def register(sub) -> None:
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
     p.add_argument("--no-playback", action="store_true", help="do not write playback.html")
     p.add_argument("--quiet", action="store_true", help="no iteration table")
+    p.add_argument("--classical", action="store_true",
+                   help="instead of planning, integrate the servo constraints forward as an "
+                        "initial-value problem (the classical method; diverges on non-minimum-phase "
+                        "systems) and report; writes nothing")
     p.set_defaults(func=run)
 
 
@@ -61,6 +67,8 @@ def run(args) -> int:
     task = load_task(args.task).override(nodes=args.nodes, rho_inf=args.rho_inf,
                                          formulation=args.formulation)
     out = Path(args.out)
+    if args.classical:
+        return _classical(task)
     if not args.quiet:
         print(f"ffplanner plan {args.task}: N = {task.problem.reference.horizon.nodes}, "
               f"rho_inf = {task.transcription.scheme.rho_inf}, formulation = {task.formulation}")
@@ -88,4 +96,24 @@ def run(args) -> int:
     write_run(result, out, extras=run_extras(not args.no_plots, not args.no_playback))
     print("\n".join(lines))
     print(f"run folder: {out}")
+    return 0
+
+
+def _classical(task) -> int:
+    from ..guess import rigid_guess
+    from ..planner import build
+    from ..servo_ivp import integrate_servo
+
+    nlp = build(task.problem, task.transcription)
+    q0 = nlp.split(rigid_guess(nlp, task.problem.seed))["q"][0]
+    r = integrate_servo(task.problem.system, task.problem.reference, q0, task.transcription.scheme)
+    beta = np.abs(r.q[:, task.problem.system.passive_v]).max() if len(task.problem.system.passive_v) \
+        else 0.0
+    if r.diverged:
+        print(f"classical servo-constraint integration DIVERGED at t = {r.time:.4f} s of "
+              f"{nlp.t[-1]:.4f} s: {r.reason}; max |passive| = {beta:.3g}, "
+              f"max |u| = {np.abs(r.u).max():.3g}")
+    else:
+        print(f"classical servo-constraint integration tracked the whole horizon: "
+              f"max |passive| = {beta:.3g}, max |u| = {np.abs(r.u).max():.3g}")
     return 0
