@@ -179,6 +179,17 @@ def check_consistency(system: System, result: Result, tol: float = 1e-6) -> floa
     return worst
 
 
+def forward_dynamics(system: System, data: pin.Data, q: np.ndarray, v: np.ndarray,
+                     u: np.ndarray) -> np.ndarray:
+    """``qdd = ABA(q, v, A u − K (q − q_rest) − D v)`` [m/s² or rad/s²], shape (nv,).
+
+    Pinocchio's ABA knows no springs or dampers: the passive joints' forces are added
+    to the joint torques here. ``data`` is a ``system.model.createData()`` of the caller.
+    """
+    tau = system.A @ u - system.K * system.elastic_displacement(q) - system.D * v
+    return pin.aba(system.model, data, q, v, tau)
+
+
 def replay(result: Result, system: System, options: ReplayOptions | None = None,
            reference=None, check: bool = True) -> ReplayResult:
     """Integrate the forward dynamics under the planned controls of ``result``.
@@ -211,10 +222,8 @@ def replay(result: Result, system: System, options: ReplayOptions | None = None,
     if check:
         check_consistency(system, result)
     wall0 = time.perf_counter()
-    model = system.model
-    data = model.createData()
+    data = system.model.createData()
     nq, nu = system.nq, system.nu
-    A, K, D, q_rest = system.A, system.K, system.D, system.q_rest
     kp = _gains(options.kp, nu, "kp")
     kd = _gains(options.kd, nu, "kd")
     act = system.actuated_v
@@ -240,9 +249,7 @@ def replay(result: Result, system: System, options: ReplayOptions | None = None,
             if feedback:
                 qr, vr = _planned_state(Q, V, QDD, k, s, h)
                 u = u + kp * (qr[act] - q[act]) + kd * (vr[act] - v[act])
-            tau = A @ u - K * (q - q_rest) - D * v
-            qdd = pin.aba(model, data, q, v, tau)
-            return np.concatenate([v, qdd])
+            return np.concatenate([v, forward_dynamics(system, data, q, v, u)])
 
         t_eval = np.linspace(t0, t1, m + 1)[1:]
         t_eval[-1] = t1
