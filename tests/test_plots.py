@@ -1,0 +1,146 @@
+"""Paper-style plots: files, plotted data, shading, units, overlays, the plot command."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from _viz_helpers import SERIAL_TASK, serial_run_dir
+
+import ffplanner
+from ffplanner.cli import main
+from ffplanner.plotting import (
+    ERROR_FLOOR,
+    control_figure,
+    joint_figure,
+    phase_data,
+    phase_figure,
+    plot_runs,
+    servo_error_figure,
+)
+from ffplanner.viz import load_run
+
+PNG = b"\x89PNG\r\n\x1a\n"
+NAMES = ["servo_errors.png", "joints.png", "phase.png", "controls.png"]
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory) -> Path:
+    return serial_run_dir(tmp_path_factory.getbasetemp())
+
+
+@pytest.fixture(scope="module")
+def result(run_dir):
+    return load_run(run_dir)
+
+
+@pytest.fixture(scope="module")
+def other():
+    """A comparable run: other rho_inf and N (a rho_inf study)."""
+    return ffplanner.plan(ffplanner.load_task(SERIAL_TASK).override(nodes=60, rho_inf=0.9))
+
+
+@pytest.fixture
+def close_figures():
+    import matplotlib.pyplot as plt
+
+    figs = []
+    yield figs
+    for f in figs:
+        plt.close(f)
+
+
+def _is_drawn_png(path: Path) -> None:
+    import matplotlib.image as mpimg
+
+    data = path.read_bytes()
+    assert data.startswith(PNG) and len(data) > 10_000
+    img = mpimg.imread(path)
+    assert img.shape[0] > 200 and img.shape[1] > 300
+    assert np.std(img[..., :3]) > 0.05  # not a blank canvas
+
+
+def test_plan_writes_the_four_pngs(run_dir):
+    for name in NAMES:
+        _is_drawn_png(run_dir / name)
+
+
+def test_phase_diagram_plots_beta_and_beta_dot(result, close_figures):
+    fig = phase_figure([result])
+    close_figures.append(fig)
+    (ax,) = fig.axes
+    xy = ax.lines[0].get_xydata()
+    np.testing.assert_array_equal(xy[:, 0], result.beta[:, 0])
+    np.testing.assert_array_equal(xy[:, 1], result.beta_dot[:, 0])
+    np.testing.assert_array_equal(result.beta[:, 0], result.q[:, 3])  # joint3 is beta
+    np.testing.assert_array_equal(result.beta_dot[:, 0], result.v[:, 3])
+    markers = {ln.get_label(): ln.get_xydata()[0] for ln in ax.lines[1:]}
+    np.testing.assert_array_equal(markers["start"], [result.beta[0, 0], result.beta_dot[0, 0]])
+    np.testing.assert_array_equal(markers["end"], [result.beta[-1, 0], result.beta_dot[-1, 0]])
+    k0 = int(np.argmin(np.abs(result.t - 0.2)))
+    np.testing.assert_array_equal(markers["motion starts"], [result.beta[k0, 0], result.beta_dot[k0, 0]])
+    assert "[rad]" in ax.get_xlabel() and "[rad/s]" in ax.get_ylabel()
+    data = phase_data(result)
+    assert list(data) == ["joint3"]
+    np.testing.assert_array_equal(data["joint3"][0], result.beta[:, 0])
+
+
+def _spans(ax) -> list[tuple[float, float]]:
+    out = []
+    for p in ax.patches:  # vertices in the patch's own coordinates: x in data units
+        x = p.get_patch_transform().transform(p.get_path().vertices)[:, 0]
+        out.append((float(np.min(x)), float(np.max(x))))
+    return sorted(out)
+
+
+def test_time_plots_shade_pre_and_post_actuation_with_units(result, close_figures):
+    figs = [servo_error_figure([result]), joint_figure([result]), control_figure([result])]
+    close_figures.extend(figs)
+    pre, motion = result.meta["pre"], result.meta["motion"]
+    for fig in figs:
+        for ax in fig.axes:
+            np.testing.assert_allclose(_spans(ax), [(0.0, pre), (pre + motion, result.t[-1])])
+            assert "[" in ax.get_ylabel()
+        assert fig.axes[-1].get_xlabel() == "time t [s]"
+    servo, joints, controls = figs
+    assert all(ax.get_yscale() == "log" for ax in servo.axes)
+    err = servo.axes[1].lines[0].get_ydata()
+    np.testing.assert_array_equal(err, np.maximum(np.abs(result.y[:, 1] - result.y_des[:, 1]), ERROR_FLOOR))
+    assert "[m]" in joints.axes[0].get_ylabel() and "[rad]" in joints.axes[1].get_ylabel()
+    assert "passive" in joints.axes[3].get_ylabel()
+    np.testing.assert_array_equal(joints.axes[2].lines[0].get_ydata(), result.q[:, 2])
+    assert "[N]" in controls.axes[0].get_ylabel() and "[N m]" in controls.axes[1].get_ylabel()
+    np.testing.assert_array_equal(controls.axes[1].lines[0].get_ydata(), result.u[:, 1])
+
+
+def test_overlay_of_two_runs(result, other, close_figures):
+    fig = phase_figure([result, other], ["rho 0.5", "rho 0.9"])
+    close_figures.append(fig)
+    (ax,) = fig.axes
+    traj = [ln for ln in ax.lines if ln.get_label() in ("rho 0.5", "rho 0.9")]
+    assert len(traj) == 2
+    np.testing.assert_array_equal(traj[1].get_xdata(), other.beta[:, 0])
+    assert len(traj[1].get_xdata()) == 60
+    fig = control_figure([result, other], ["a", "b"])
+    close_figures.append(fig)
+    assert [ln.get_label() for ln in fig.axes[0].lines] == ["a", "b"]
+
+
+def test_plot_command_overlays_runs(run_dir, other, tmp_path, capsys):
+    second = ffplanner.write_run(other, tmp_path / "rho09")
+    out = tmp_path / "cmp"
+    assert main(["plot", str(run_dir), str(second), "--out", str(out)]) == 0
+    for name in NAMES:
+        _is_drawn_png(out / name)
+    assert str(out / "phase.png") in capsys.readouterr().out
+    paths = plot_runs(tmp_path / "single", [other])
+    assert [p.name for p in paths] == NAMES
+
+
+def test_plot_command_bad_input(run_dir, tmp_path, capsys):
+    assert main(["plot", str(tmp_path / "missing")]) == 2
+    assert "no such run folder" in capsys.readouterr().err
+    assert main(["plot", str(run_dir), "--labels", "a", "b", "--out", str(tmp_path / "x")]) == 2
+    assert "expected one label per RUN_DIR" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
