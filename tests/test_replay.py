@@ -1,0 +1,149 @@
+"""Replay of the serial reference run: an independent forward simulation of u(t)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ffplanner.cli import main
+from ffplanner.errors import ConfigError
+from ffplanner.planner import plan
+from ffplanner.problem import load_task
+from ffplanner.replay import (
+    ReplayOptions,
+    check_consistency,
+    forward_dynamics,
+    replay,
+    system_for_run,
+    write_replay,
+)
+from ffplanner.result import write_run
+from ffplanner.system import System
+
+TASK = Path(__file__).resolve().parents[1] / "robots" / "serial_cart" / "task.yaml"
+
+
+@pytest.fixture(scope="module")
+def task():
+    return load_task(TASK)
+
+
+@pytest.fixture(scope="module")
+def run100(task):
+    res = plan(task)
+    assert res.converged
+    return res
+
+
+def test_forward_dynamics_inverts_the_equations_of_motion(task):
+    """ABA + hand-added springs/dampers against RNEA + K, D at seeded random states."""
+    sys = task.problem.system
+    data = sys.model.createData()
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        q = rng.uniform(-1.0, 1.0, sys.nq)
+        v = rng.uniform(-2.0, 2.0, sys.nv)
+        u = rng.uniform(-50.0, 50.0, sys.nu)
+        qdd = forward_dynamics(sys, data, q, v, u)
+        assert np.abs(sys.dynamics(q, v, qdd, u)).max() < 1e-9
+        # the spring and the damper act: without them the acceleration differs
+        bare = System(sys.model, sys.actuated, [replace(p, stiffness=0.0, damping=0.0)
+                                                for p in sys.passive], sys.outputs,
+                      gravity=np.array(sys.model.gravity.linear))
+        assert np.abs(forward_dynamics(bare, data, q, v, u) - qdd).max() > 1e-3
+
+
+def test_replay_deviation_is_bounded_on_the_reference_run(task, run100):
+    rep = replay(run100, task.problem.system, ReplayOptions(samples_per_interval=4),
+                 reference=task.problem.reference)
+    tip, cart = rep.max_deviation("tip"), rep.max_deviation("cart")
+    # SPEC 2.1: ~3.5 mm at N = 100 (measured 3.87 mm); an exact replay is impossible
+    # (O(h^2) scheme error), so the deviation is also bounded from below.
+    assert 1e-4 < tip < 6e-3
+    assert cart < 4e-3
+    assert rep.stats["outputs"]["tip"]["rms"] < tip
+    assert rep.t[0] == 0.0 and rep.t[-1] == pytest.approx(run100.t[-1])
+    assert len(rep.t) == 4 * (len(run100.t) - 1) + 1
+    # the replay starts from the planned state
+    assert np.allclose(rep.q[0], run100.q[0]) and np.allclose(rep.v[0], run100.v[0])
+
+
+def test_replay_sees_wrong_controls(task, run100):
+    """A 2 % error in the feed-forward shows up as a much larger deviation."""
+    bad = replace(run100, u=run100.u * 1.02)
+    rep_ok = replay(run100, task.problem.system)
+    rep_bad = replay(bad, task.problem.system, check=False)
+    assert rep_bad.max_deviation("tip") > 5 * rep_ok.max_deviation("tip")
+
+
+def test_replay_converges_with_the_grid(task, run100):
+    t50 = task.override(nodes=50)
+    r50 = plan(t50)
+    assert r50.converged
+    e50 = replay(r50, t50.problem.system).max_deviation("tip")
+    e100 = replay(run100, task.problem.system).max_deviation("tip")
+    order = np.log2(e50 / e100)
+    assert 1.6 < order < 2.6  # generalized-alpha is second order (measured 2.05)
+
+
+def test_feedforward_plus_weak_pd_beats_pd_alone(task, run100):
+    sys = task.problem.system
+    ff_pd = replay(run100, sys, ReplayOptions(kp=100.0, kd=20.0))
+    pd = replay(run100, sys, ReplayOptions(kp=100.0, kd=20.0, feedforward=False))
+    assert ff_pd.max_deviation("tip") < 5e-3
+    assert pd.max_deviation("tip") > 100 * ff_pd.max_deviation("tip")
+
+
+def test_system_mismatch_is_detected(task, run100):
+    sys = task.problem.system
+    soft = System(sys.model, sys.actuated, [replace(p, stiffness=20.0) for p in sys.passive],
+                  sys.outputs, gravity=np.array(sys.model.gravity.linear))
+    assert check_consistency(sys, run100) < 1e-8
+    with pytest.raises(ConfigError, match="does not reproduce the planned dynamics"):
+        replay(run100, soft)
+
+
+def test_bad_options():
+    with pytest.raises(ConfigError, match="method"):
+        ReplayOptions(method="Euler")
+    with pytest.raises(ConfigError, match="kp"):
+        ReplayOptions(kp=-1.0)
+    with pytest.raises(ConfigError, match="samples_per_interval"):
+        ReplayOptions(samples_per_interval=0)
+
+
+def test_sampling_between_nodes_needs_the_reference(task, run100):
+    with pytest.raises(ConfigError, match="reference"):
+        replay(run100, task.problem.system, ReplayOptions(samples_per_interval=3))
+
+
+def test_write_replay_adds_files_and_leaves_the_run_intact(tmp_path, task, run100):
+    run = write_run(run100, tmp_path / "run")
+    before = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in run.iterdir()}
+    rep = replay(run100, task.problem.system)
+    write_replay(run, {"feedforward": rep})
+    after = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in run.iterdir()}
+    assert set(after) == set(before) | {"replay.json", "replay.png"}
+    assert all(after[k] == v for k, v in before.items())
+    doc = json.loads((run / "replay.json").read_text())
+    assert doc["feedforward"]["outputs"]["tip"]["max"] == pytest.approx(rep.max_deviation("tip"))
+    assert (run / "replay.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_cli_replay(tmp_path, run100, capsys):
+    run = write_run(run100, tmp_path / "run")
+    assert main(["replay", str(run), "--task", str(TASK), "--kp", "100", "--kd", "20"]) == 0
+    doc = json.loads((run / "replay.json").read_text())
+    assert set(doc) == {"feedforward", "feedforward+pd", "pd_only"}
+    assert doc["pd_only"]["outputs"]["tip"]["max"] > doc["feedforward+pd"]["outputs"]["tip"]["max"]
+    # found through the system.yaml beside the run's URDF (no --task)
+    result, sys, ref = system_for_run(run)
+    assert ref is None and sys.joint_names == result.joint_names
+    assert main(["replay", str(run), "--kp", "1,2"]) == 2
+    assert "one per actuator" in capsys.readouterr().err
+    assert main(["replay", str(tmp_path / "nothing")]) == 2
