@@ -1,0 +1,158 @@
+"""The exported playback page in a real browser: headless Chromium, WebGL via SwiftShader.
+
+Needs Debian's ``chromium`` (``apt-get install chromium``; ``.ci/run`` installs it). Without
+it this test FAILS on purpose: the playback is only proven by rendering it.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+from _viz_helpers import serial_run_dir
+
+from ffplanner.viz import load_run
+
+CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+                  "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                  "--no-first-run"]
+#: quieten the browser's own background traffic (the page's requests are what is tested)
+QUIET_FLAGS = ["--no-pings", "--disable-domain-reliability", "--disable-client-side-phishing-detection",
+               "--disable-default-apps", "--disable-features=NetworkTimeServiceQuerying,OptimizationHints,"
+               "MediaRouter,AutofillServerCommunication"]
+#: requests Chromium itself makes (clock check, component updater, sign-in) whatever the page
+BROWSER_OWN = ("GET http://clients2.google.com/time/", "CONNECT update.googleapis.com:443 ",
+               "POST http://update.googleapis.com/service/update2/", "CONNECT accounts.google.com:443 ",
+               "CONNECT clients2.google.com:443 ")
+SIZE = (800, 600)
+TIMES = (0.3, 1.2)  # [s]: early in the motion (tip on the left), late (tip on the right)
+
+
+def chromium() -> str:
+    path = shutil.which("chromium") or ("/usr/bin/chromium" if os.path.exists("/usr/bin/chromium") else None)
+    if path is None:
+        pytest.fail("headless Chromium is required for the browser test: install Debian's 'chromium' "
+                    "(apt-get install -y chromium)")
+    return path
+
+
+class RecordingProxy:
+    """An HTTP proxy on 127.0.0.1 that records every request line and answers 502: the
+    browser is pointed at it for all hosts (loopback included), so any network request
+    the page makes shows up in ``requests``."""
+
+    def __init__(self) -> None:
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.listen(16)
+        self.sock.settimeout(0.2)
+        self.port = self.sock.getsockname()[1]
+        self.requests: list[str] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._serve, daemon=True)
+        self._thread.start()
+
+    def _serve(self) -> None:
+        while not self._stop.is_set():
+            try:
+                conn, _ = self.sock.accept()
+            except OSError:
+                continue
+            with conn:
+                conn.settimeout(2)
+                try:
+                    line = conn.recv(4096).split(b"\r\n", 1)[0].decode(errors="replace")
+                    conn.sendall(b"HTTP/1.1 502 Bad Gateway\r\nContent-Length: 0\r\n\r\n")
+                except OSError:
+                    line = "(unreadable)"
+                self.requests.append(line)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5)
+        self.sock.close()
+
+
+def screenshot(page: Path, t: float, out: Path, proxy: RecordingProxy, profile: Path) -> np.ndarray:
+    """Screenshot of ``page`` paused at animation time ``t`` [s], as an (H, W, 3) array in [0, 1]."""
+    import matplotlib.image as mpimg
+
+    args = [chromium(), *CHROMIUM_FLAGS, *QUIET_FLAGS, f"--user-data-dir={profile}",
+            f"--window-size={SIZE[0]},{SIZE[1]}", "--hide-scrollbars",
+            f"--proxy-server=http://127.0.0.1:{proxy.port}", "--proxy-bypass-list=<-loopback>",
+            "--virtual-time-budget=4000", f"--screenshot={out}", f"{page.as_uri()}#t={t}"]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:  # never leave a browser behind
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert out.is_file(), f"chromium wrote no screenshot (exit {proc.returncode}): {err[-2000:]!r}"
+    return mpimg.imread(out)[..., :3]
+
+
+def _arm_masks(img: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pixels of the blue arms 1-2 and of the orange passive arm 3 (URDF colours, shaded)."""
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    blue = (b > r + 0.25) & (b > g + 0.1)
+    orange = (r > 0.6) & (r > g + 0.2) & (g > b + 0.15) & (b < 0.4)
+    return blue, orange
+
+
+@pytest.fixture(scope="module")
+def shots(tmp_path_factory):
+    chromium()
+    run = serial_run_dir(tmp_path_factory.getbasetemp())
+    page = run / "playback.html"
+    tmp = tmp_path_factory.mktemp("browser")
+    proxy, control = RecordingProxy(), RecordingProxy()
+    try:
+        imgs = {t: screenshot(page, t, tmp / f"t{t}.png", proxy, tmp / f"profile{t}") for t in TIMES}
+        # control: a page that does load something from the network is caught by the proxy
+        leaky = tmp / "leaky.html"
+        leaky.write_text('<html><body><img src="http://ffplanner-test.invalid/pixel.png"></body></html>')
+        screenshot(leaky, 0.0, tmp / "leaky.png", control, tmp / "profile-leaky")
+    finally:
+        proxy.close()
+        control.close()
+    return imgs, proxy.requests, control.requests, load_run(run)
+
+
+def _page_requests(requests: list[str]) -> list[str]:
+    return [r for r in requests if not r.startswith(BROWSER_OWN)]
+
+
+def test_robot_is_drawn_and_moves(shots):
+    imgs, _, _, result = shots
+    centroids = {}
+    for t, img in imgs.items():
+        assert img.shape[:2] == (SIZE[1], SIZE[0])
+        blue, orange = _arm_masks(img)
+        assert blue.sum() > 800, f"t = {t}: arms 1-2 not drawn ({blue.sum()} blue pixels)"
+        assert orange.sum() > 200, f"t = {t}: passive arm 3 not drawn ({orange.sum()} orange pixels)"
+        ys, xs = np.nonzero(orange)
+        centroids[t] = (xs.mean(), ys.mean())
+        # the machine is in the middle of the view (the camera frames the scene)
+        assert SIZE[0] * 0.15 < xs.mean() < SIZE[0] * 0.85 and SIZE[1] * 0.1 < ys.mean() < SIZE[1] * 0.9
+    a, b = (imgs[t] for t in TIMES)
+    changed = np.any(np.abs(a - b) > 0.1, axis=-1)
+    assert changed.mean() > 0.003, "the two animation times render the same picture"
+    # the tip moves from left to right along the half circle: so does arm 3 on screen (top view)
+    tip_x = [float(np.interp(t, result.t, result.y[:, 1])) for t in TIMES]
+    assert tip_x[1] - tip_x[0] > 0.5
+    assert centroids[TIMES[1]][0] - centroids[TIMES[0]][0] > 40
+
+
+def test_page_makes_no_network_request(shots):
+    _, requests, control, _ = shots
+    assert any("ffplanner-test.invalid/pixel.png" in r for r in control), \
+        f"the recording proxy missed the control page's request: {control}"
+    assert _page_requests(requests) == [], f"the playback page made network requests: {requests}"
