@@ -15,24 +15,65 @@ import pinocchio as pin
 from .errors import UnreachablePathError
 
 
+def _stacked(system, q: np.ndarray, y_target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Residual ``[y(q) − y_target; Φ(q)]`` and its Jacobian (ny + m, nv)."""
+    y, J = system.output_and_jacobian(q)
+    if not system.nlam:
+        return y - y_target, J
+    phi, B = system.closure(q)
+    return np.concatenate([y - y_target, phi]), np.vstack([J, B])
+
+
 def _solve_ik(system, q0: np.ndarray, y_target: np.ndarray, cols: np.ndarray,
               iters: int = 100, tol: float = 1e-13) -> tuple[np.ndarray, np.ndarray]:
     q = q0.copy()
     for _ in range(iters):
-        y, J = system.output_and_jacobian(q)
-        err = y_target - y
+        res, J = _stacked(system, q, y_target)
+        err = -res
         if np.max(np.abs(err)) < tol:
             break
         Ja = J[:, cols]
         lam = 1e-10 + 1e-3 * float(err @ err)
-        dq_a = Ja.T @ np.linalg.solve(Ja @ Ja.T + lam * np.eye(len(err)), err)
+        if Ja.shape[0] <= Ja.shape[1]:
+            dq_a = Ja.T @ np.linalg.solve(Ja @ Ja.T + lam * np.eye(len(err)), err)
+        else:  # more equations than unknowns: damped least squares
+            dq_a = np.linalg.solve(Ja.T @ Ja + lam * np.eye(Ja.shape[1]), Ja.T @ err)
         step = np.zeros(system.nv)
         step[cols] = dq_a
         nrm = np.linalg.norm(step)
         if nrm > 0.5:
             step *= 0.5 / nrm
         q = pin.integrate(system.model, q, step)
-    return q, system.output(q) - y_target
+    return q, _stacked(system, q, y_target)[0]
+
+
+def _closure_drift(system, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``Ḃ v`` of the position rows of the closures (orientation rows: 0), shape (m,)."""
+    if not system.nlam:
+        return np.zeros(0)
+    model, data = system.model, system.data
+    pin.forwardKinematics(model, data, q, v, np.zeros(system.nv))
+    pin.updateFramePlacements(model, data)
+    out = []
+    for c in system.closures:
+        aa = pin.getFrameClassicalAcceleration(model, data, c.frame_a_id, pin.LOCAL_WORLD_ALIGNED)
+        ab = pin.getFrameClassicalAcceleration(model, data, c.frame_b_id, pin.LOCAL_WORLD_ALIGNED)
+        out.append((aa.linear - ab.linear)[list(c.axes)])
+        if c.kind == "weld":
+            out.append(np.zeros(3))
+    return np.concatenate(out)
+
+
+def guess_columns(system) -> np.ndarray:
+    """Tangent coordinates the rigid guess solves for: the actuated ones, plus — on
+    closed loops — the passive joints without a spring (they must move to keep the loop
+    closed); elastic passive joints stay at rest."""
+    cols = list(system.actuated_v)
+    if system.nlam:
+        for p, iv in zip(system.passive, system.passive_v, strict=True):
+            if p.stiffness == 0.0:
+                cols.append(int(iv))
+    return np.array(sorted(cols), dtype=int)
 
 
 def rigid_guess(nlp, seed: dict[str, float] | None = None) -> np.ndarray:
@@ -51,28 +92,35 @@ def rigid_guess(nlp, seed: dict[str, float] | None = None) -> np.ndarray:
             q[jm.idx_q] = val
         elif jm.nq == 2 and jm.nv == 1:
             q[jm.idx_q:jm.idx_q + 2] = (np.cos(val), np.sin(val))
-    cols = system.actuated_v
+    cols = guess_columns(system)
+    m = system.nlam
     Q = np.empty((N, system.nq))
     V = np.zeros((N, system.nv))
     QDD = np.zeros((N, system.nv))
+    zeros_m = np.zeros(m)
     for k in range(N):
         q, err = _solve_ik(system, q, nlp.y_des[k], cols)
         if np.max(np.abs(err)) > 1e-8:
             worst = int(np.argmax(np.abs(err)))
-            labels = system.output_labels()
+            labels = system.output_labels() + [f"closure {c.name}" for c in system.closures
+                                               for _ in range(c.size)]
             raise UnreachablePathError(labels[worst].split(".")[0], k, float(nlp.t[k]),
                                        float(np.max(np.abs(err))))
         Q[k] = q
-        _, J = system.output_and_jacobian(q)
-        Ja = J[:, cols]
-        pinv = np.linalg.pinv(Ja)
-        V[k, cols] = pinv @ nlp.yd_des[k]
-        drift = system.frame_velocity_drift(q, V[k])
-        QDD[k, cols] = pinv @ (nlp.ydd_des[k] - drift)
+        _, J = _stacked(system, q, nlp.y_des[k])
+        pinv = np.linalg.pinv(J[:, cols])
+        V[k, cols] = pinv @ np.concatenate([nlp.yd_des[k], zeros_m])
+        drift = np.concatenate([system.frame_velocity_drift(q, V[k]), _closure_drift(system, q, V[k])])
+        QDD[k, cols] = pinv @ (np.concatenate([nlp.ydd_des[k], zeros_m]) - drift)
     A = nlp.options.scheme.pseudo_accelerations(QDD)
     U = np.empty((N, system.nu))
+    lam = np.zeros((N, m))
     for k in range(N):
         tau = system.inverse_dynamics(Q[k], V[k], QDD[k])
-        U[k] = np.linalg.lstsq(system.A, tau, rcond=None)[0]
-    lam = np.zeros((N, system.nlam))
+        if m:  # A u − Bᵀ λ = τ in the least-squares sense
+            B = system.closure(Q[k])[1]
+            sol = np.linalg.lstsq(np.hstack([system.A, -B.T]), tau, rcond=None)[0]
+            U[k], lam[k] = sol[:system.nu], sol[system.nu:]
+        else:
+            U[k] = np.linalg.lstsq(system.A, tau, rcond=None)[0]
     return nlp.join(Q, V, QDD, A, lam, U)

@@ -122,7 +122,8 @@ class System:
     def __init__(self, model: pin.Model, actuated: list[str], passive: list[PassiveJoint],
                  outputs: list[Output], gravity: np.ndarray | None = None,
                  plane: str | None = None, name: str = "system", source: Any = None,
-                 urdf: str | None = None, package_dirs: list[str] | None = None) -> None:
+                 urdf: str | None = None, package_dirs: list[str] | None = None,
+                 closures: list | None = None) -> None:
         self.model = model.copy()
         if gravity is not None:
             self.model.gravity.linear = np.asarray(gravity, dtype=float)
@@ -159,7 +160,8 @@ class System:
         self.outputs = list(outputs)
         self.nu = len(self.actuated)
         self.ny = sum(o.size for o in self.outputs)
-        self.nlam = 0  # loop closures: see the DAE extension
+        self.closures = list(closures or [])   # ffplanner.closures.Closure
+        self.nlam = sum(c.size for c in self.closures)
         # input matrix A (nv, nu) and spring-damper data in tangent coordinates
         self.A = np.zeros((self.nv, self.nu))
         for i, j in enumerate(self.actuated):
@@ -364,7 +366,7 @@ class System:
         sys = System(self.model, self.actuated + [p.name for p in extra], passive, self.outputs,
                      gravity=self.model.gravity.linear, plane=self.plane,
                      name=self.name + "+actuated", source=self.source, urdf=self.urdf,
-                     package_dirs=self.package_dirs)
+                     package_dirs=self.package_dirs, closures=self.closures)
         for p in extra:
             jm = sys.model.joints[sys.model.getJointId(p.name)]
             sys.K[jm.idx_v] = p.stiffness
@@ -380,8 +382,6 @@ class System:
         sec = Section(load_yaml(path), path)
         sec.check_keys(["name", "urdf", "gravity", "plane", "actuated", "passive", "outputs",
                         "package_dirs", "closures"])
-        if "closures" in sec:
-            raise sec.error("closures", "loop closures are not supported by this formulation yet")
         urdf_rel = sec.string("urdf")
         urdf = (path.parent / urdf_rel).resolve()
         package_dirs = [str((path.parent / p).resolve()) for p in sec.strings("package_dirs", [])]
@@ -425,6 +425,48 @@ class System:
                 raise o.error("components", f"got {comps!r}",
                               expected="distinct axes among x, y, z")
             outputs.append(Output(oname, frame, model.getFrameId(frame), tuple(comps)))
+        closures = _parse_closures(sec, model, plane, path)
         return cls(model, actuated, passive, outputs, gravity=gravity, plane=plane,
                    name=sec.string("name", path.parent.name), source=path, urdf=str(urdf),
-                   package_dirs=package_dirs)
+                   package_dirs=package_dirs, closures=closures)
+
+    # ------------------------------------------------------------ closures
+    def closure(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Loop-closure residual ``Φ(q)`` (m,) and ``B = ∂Φ/∂q`` (m, nv)."""
+        from .closures import evaluate
+
+        return evaluate(self, q)
+
+    def closure_force_derivative(self, q: np.ndarray, lam: np.ndarray) -> np.ndarray:
+        """``∂(Bᵀλ)/∂q`` (nv, nv)."""
+        from .closures import force_derivative
+
+        return force_derivative(self, q, lam)
+
+
+def _parse_closures(sec: Section, model: pin.Model, plane: str | None, path: Path) -> list:
+    from .closures import KINDS, make_closure
+
+    raw = sec.raw("closures", [])
+    if raw is None:
+        return []
+    if not isinstance(raw, list):
+        raise sec.error("closures", f"got {raw!r}", expected="a list of {frames: [a, b], type: ...}")
+    frames = [f.name for f in model.frames]
+    out = []
+    for i, item in enumerate(raw):
+        c = Section(item, path, f"closures[{i}]")
+        c.check_keys(["name", "frames", "type"])
+        pair = c.strings("frames")
+        if len(pair) != 2 or pair[0] == pair[1]:
+            raise c.error("frames", f"got {pair!r}", expected="two different frame names")
+        for j, f in enumerate(pair):
+            if not model.existFrame(f):
+                raise UnknownNameError("frame", f, frames, file=path, field=f"closures[{i}].frames[{j}]")
+        kind = c.string("type", "planar_point" if plane else "point", choices=list(KINDS))
+        if kind == "planar_point" and plane is None:
+            raise c.error("type", "a planar_point closure needs the system's 'plane'",
+                          expected="plane: xy (or xz, yz) at the top of the system file")
+        out.append(make_closure(c.string("name", f"closure{i}"), model, pair[0], pair[1], kind,
+                                plane))
+    return out

@@ -136,10 +136,13 @@ class NLP:
         self._rows_setup()
         self._jacobian_setup()
         self._hessian_setup()
-        self.n_in = 0
-        self.C = sp.csc_matrix((0, self.n))
-        self.lower = np.zeros(0)
-        self.upper = np.zeros(0)
+        from .limits import inequality_rows
+
+        self.inequalities = inequality_rows(self, getattr(problem, "limits", None))
+        self.n_in = self.inequalities.n_in
+        self.C = self.inequalities.C
+        self.lower = self.inequalities.lower
+        self.upper = self.inequalities.upper
 
     @property
     def var_node(self) -> np.ndarray:
@@ -154,7 +157,13 @@ class NLP:
             rn[self.row["start"]] = 0
         rn[self.row["dyn"]] = np.repeat(np.arange(self.N), self.nv)
         rn[self.row["servo"]] = np.repeat(np.arange(self.N), self.ny)
+        if "clos" in self.row:
+            rn[self.row["clos"]] = np.repeat(np.arange(self.N), self.m)
         rn[self.row["ga"]] = np.repeat(np.arange(self.N - 1), 3 * self.nv)
+        if "rest_start" in self.row:
+            rn[self.row["rest_start"]] = 0
+        if "rest_end" in self.row:
+            rn[self.row["rest_end"]] = self.N - 1
         return rn
 
     # ------------------------------------------------------------- layout
@@ -206,17 +215,24 @@ class NLP:
         """``J = Σ_{k<N} h (Σ w_q e² + Σ w_u u²)`` [+ ``ε Σ h ‖u‖²`` when ``regularized``]."""
         z = self.split(x)
         e = self._displacement(z["q"])
-        wu = self.wu + (self.options.control_regularization if regularized else 0.0)
-        per_node = (e**2) @ self.wq + (z["u"] ** 2) @ wu
-        return float(self.node_weight @ per_node)
+        return float(self.node_weight @ ((e**2) @ self.wq)
+                     + np.sum(self._u_weights(regularized) * z["u"] ** 2))
+
+    def _u_weights(self, regularized: bool = True) -> np.ndarray:
+        """Weights of ``u²`` per node (N, nu): the objective's, on nodes ``k < N`` (Eq. 11),
+        plus the regularization ``ε h`` on every node (``u_N`` included, so no control
+        is left without curvature)."""
+        W = self.node_weight[:, None] * self.wu[None, :]
+        if regularized:
+            W = W + self.h * self.options.control_regularization
+        return W
 
     def objective_gradient(self, x: np.ndarray) -> np.ndarray:
         z = self.split(x)
         e = self._displacement(z["q"])
-        wu = self.wu + self.options.control_regularization
         G = np.zeros((self.N, self.nx))
         G[:, :self.nv] = 2 * self.node_weight[:, None] * self.wq[None, :] * e
-        G[:, self.off["u"]:] = 2 * self.node_weight[:, None] * wu[None, :] * z["u"]
+        G[:, self.off["u"]:] = 2 * self._u_weights() * z["u"]
         return G.ravel()
 
     # -------------------------------------------------------- constraints
@@ -231,8 +247,18 @@ class NLP:
         r += N * nv
         self.row["servo"] = slice(r, r + N * ny)
         r += N * ny
+        if self.m:  # loop closures Φ(q_k) = 0, Eq. (2)
+            self.row["clos"] = slice(r, r + N * self.m)
+            r += N * self.m
         self.row["ga"] = slice(r, r + (N - 1) * 3 * nv)
         r += (N - 1) * 3 * nv
+        rest = getattr(self.problem, "rest", None)
+        if rest is not None and rest.start:  # v_1 = 0
+            self.row["rest_start"] = slice(r, r + nv)
+            r += nv
+        if rest is not None and rest.end:  # v_N = 0
+            self.row["rest_end"] = slice(r, r + nv)
+            r += nv
         self.n_eq = r
 
     def constraints(self, x: np.ndarray) -> np.ndarray:
@@ -253,6 +279,10 @@ class NLP:
             dv = np.empty((N, nv, nv))
             Mm = np.empty((N, nv, nv))
             Jy = np.empty((N, self.ny, nv))
+        m = self.m
+        if m:
+            PHI = np.empty((N, m))
+            BT = np.empty((N, nv, m))
         for k in range(N):
             qk, vk, ak = z["q"][k], z["v"][k], z["qdd"][k]
             R[k] = sys.dynamics(qk, vk, ak, z["u"][k])
@@ -261,9 +291,21 @@ class NLP:
                 Y[k], Jy[k] = sys.output_and_jacobian(qk)
             else:
                 Y[k] = sys.output(qk)
+            if m:  # + Bᵀ λ in the dynamics, Eq. (1)
+                PHI[k], Bk = sys.closure(qk)
+                BT[k] = Bk.T
+                R[k] += BT[k] @ z["lam"][k]
+                if jacobian:
+                    dq[k] += sys.closure_force_derivative(qk, z["lam"][k])
+        if m:
+            c[self.row["clos"]] = PHI.ravel()
         c[self.row["dyn"]] = R.ravel()
         c[self.row["servo"]] = (Y - self.y_des).ravel()
         c[self.row["ga"]] = self._ga_residual(z).ravel()
+        if "rest_start" in self.row:
+            c[self.row["rest_start"]] = z["v"][0]
+        if "rest_end" in self.row:
+            c[self.row["rest_end"]] = z["v"][-1]
         if not jacobian:
             return c, None
         P = self.jac
@@ -271,6 +313,9 @@ class NLP:
         P.data[P.slices["dyn_v"]] = dv.ravel()
         P.data[P.slices["dyn_qdd"]] = Mm.ravel()
         P.data[P.slices["servo_q"]] = Jy.ravel()
+        if m:
+            P.data[P.slices["dyn_lam"]] = BT.ravel()
+            P.data[P.slices["clos_q"]] = BT.transpose(0, 2, 1).ravel()
         if not self.euclidean:
             J0 = np.empty((N - 1, nv, nv))
             J1 = np.empty((N - 1, nv, nv))
@@ -322,6 +367,11 @@ class NLP:
             const["dyn_u"] = np.tile(-self.system.A[Ai, Aj], N)
         rs = self.row["servo"].start + (ar(N)[:, None] * ny + ar(ny)[None, :])
         P.add("servo_q", rs[:, :, None], self.cols("q", nv)[:, None, :])
+        if self.m:
+            m = self.m
+            P.add("dyn_lam", rd[:, :, None], self.cols("lam", m)[:, None, :])
+            rc = self.row["clos"].start + (ar(N)[:, None] * m + ar(m)[None, :])
+            P.add("clos_q", rc[:, :, None], self.cols("q", nv)[:, None, :])
         # generalized-alpha rows: (N-1, 3, nv)
         rg = self.row["ga"].start + (ar(N - 1)[:, None, None] * 3 * nv + ar(3)[None, :, None] * nv
                                      + ar(nv)[None, None, :])
@@ -341,6 +391,9 @@ class NLP:
         else:
             P.add("ga_q0", rq[:, :, None], c0("q")[:, None, :])
             P.add("ga_q1", rq[:, :, None], c1("q")[:, None, :])
+        for key, node in (("rest_start", 0), ("rest_end", N - 1)):
+            if key in self.row:
+                entries.append((key, self.row[key].start + ar(nv), self.cols("v", nv)[node], 1.0))
         for name, rows, cols, val in entries:
             P.add(name, rows, cols)
             const[name] = np.full(rows.size, val)
@@ -369,7 +422,6 @@ class NLP:
         N, nv = self.N, self.nv
         z = self.split(x)
         wt = self.node_weight
-        wu = self.wu + self.options.control_regularization
         P = self.hess
         hq = 2 * wt[:, None] * self.wq[None, :]                         # (N, nv)
         if self.options.hessian == "exact":
@@ -387,7 +439,7 @@ class NLP:
             P.data[P.slices["node"]] = B.ravel()
         else:
             P.data[P.slices["node"]] = hq.ravel()
-        P.data[P.slices["u"]] = (2 * wt[:, None] * wu[None, :]).ravel()
+        P.data[P.slices["u"]] = (2 * self._u_weights()).ravel()
         return P.matrix()
 
 
