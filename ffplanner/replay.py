@@ -322,8 +322,8 @@ def system_for_run(run_dir: str | Path, task: str | Path | None = None,
     """The system (and reference, if known) a run folder was planned with.
 
     Looks, in order, at ``task`` (a task file), ``system_file``, the ``task`` and
-    ``overrides`` recorded in the run's metadata (sweep cases record them), and the
-    ``system.yaml`` beside the run's URDF.
+    ``overrides`` recorded in the run's metadata (sweep cases record them), the
+    recorded ``system_file``, and the ``system.yaml`` beside the run's URDF.
 
     Returns:
         ``(result, system, reference_or_None)``.
@@ -351,6 +351,8 @@ def system_for_run(run_dir: str | Path, task: str | Path | None = None,
             t = apply_parameters(t, overrides)
         t = t.override(nodes=len(result.t))
         return result, t.problem.system, t.problem.reference
+    if system_file is None and meta.get("system_file") and Path(meta["system_file"]).is_file():
+        system_file = meta["system_file"]
     if system_file is None and meta.get("urdf"):
         cand = Path(meta["urdf"]).parent / "system.yaml"
         if cand.is_file():

@@ -143,9 +143,11 @@ def apply_parameters(task, values: dict[str, Any]):
             changes = {f: passive_changes[f"{f}.{p.name}"] for f in PASSIVE_FIELDS
                        if f"{f}.{p.name}" in passive_changes}
             passive.append(replace(p, **changes))
+        extra = {"closures": list(sys.closures)} if getattr(sys, "closures", None) else {}
         new = System(sys.model, list(sys.actuated), passive, list(sys.outputs),
                      gravity=np.array(sys.model.gravity.linear), plane=sys.plane, name=sys.name,
-                     source=sys.source, urdf=sys.urdf, package_dirs=list(sys.package_dirs))
+                     source=sys.source, urdf=sys.urdf, package_dirs=list(sys.package_dirs),
+                     **extra)
         task = replace(task, problem=replace(task.problem, system=new))
     return task
 
