@@ -52,6 +52,18 @@ CLOSURE_COLOR = 0xFF00FF
 DEFAULT_PORT = 7000
 
 
+def _zmqserver():
+    """meshcat's server module (scene tree, HTML export, static files), imported quietly:
+    it imports the deprecated ``zmq.eventloop.ioloop``."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        import meshcat  # noqa: F401  (its package import loads the server module too)
+        import meshcat.servers.zmqserver as zmqserver
+    return zmqserver
+
+
 # ----------------------------------------------------------------------------- progress
 def progress(iterable: Iterable[Any], **kw: Any) -> Iterator[Any]:
     """Wrap a long loop (sweeps, benchmarks) in a tqdm progress bar.
@@ -344,6 +356,7 @@ def build_scene(vis, result: Result) -> Scene:
 
     Returns the :class:`Scene` (placements and paths) that was drawn.
     """
+    _zmqserver()
     import meshcat.geometry as mg
     from meshcat.animation import Animation
 
@@ -472,9 +485,7 @@ class OfflineWindow:
     """
 
     def __init__(self) -> None:
-        from meshcat.servers.tree import SceneTree
-
-        self.tree = SceneTree()
+        self.tree = _zmqserver().SceneTree()
         self.websocket_pool: set = set()
         self.zmq_socket = _Capture()
         self.web_url = None
@@ -483,9 +494,7 @@ class OfflineWindow:
         pass
 
     def _handle(self, frames: list[bytes]) -> bytes:
-        from meshcat.servers.zmqserver import ZMQWebSocketBridge
-
-        ZMQWebSocketBridge.handle_zmq(self, frames)
+        _zmqserver().ZMQWebSocketBridge.handle_zmq(self, frames)
         return self.zmq_socket.reply
 
     def send(self, command) -> None:
@@ -520,6 +529,7 @@ class OfflineWindow:
 
 def offline_visualizer():
     """A ``meshcat.Visualizer`` recording into an :class:`OfflineWindow`."""
+    _zmqserver()
     import meshcat
 
     return meshcat.Visualizer(window=OfflineWindow())
@@ -634,13 +644,13 @@ class PlaybackServer:
         self.host = host
         self.port = port
         self._window = OfflineWindow()
+        _zmqserver()
         import meshcat
 
         scene = build_scene(meshcat.Visualizer(window=self._window), result)
         self._messages = self._window.messages()
-        from meshcat.servers.zmqserver import VIEWER_HTML, VIEWER_ROOT
-
-        index = Path(VIEWER_ROOT, VIEWER_HTML).read_text(encoding="utf-8")
+        zs = _zmqserver()
+        index = Path(zs.VIEWER_ROOT, zs.VIEWER_HTML).read_text(encoding="utf-8")
         self._index = _with_script(index, result, scene).encode("utf-8")
         self._loop = None
         self._server = None
@@ -656,7 +666,7 @@ class PlaybackServer:
     def _make_app(self):
         import tornado.web
         import tornado.websocket
-        from meshcat.servers.zmqserver import VIEWER_ROOT, StaticFileHandlerNoCache
+        zs = _zmqserver()
 
         messages, index = self._messages, self._index
 
@@ -676,8 +686,7 @@ class PlaybackServer:
 
         return tornado.web.Application([
             (r"/static/(index\.html)?", Index),
-            (r"/static/(.*)", StaticFileHandlerNoCache,
-             {"path": VIEWER_ROOT}),
+            (r"/static/(.*)", zs.StaticFileHandlerNoCache, {"path": zs.VIEWER_ROOT}),
             (r"/", SceneSocket)])
 
     def start(self) -> PlaybackServer:

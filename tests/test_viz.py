@@ -223,6 +223,8 @@ def test_live_server_serves_viewer_and_scene_then_releases_port(result):
     server = PlaybackServer(result, port=free_port()).start()
     try:
         assert server.url.startswith("http://127.0.0.1:")
+        bound = {sock.getsockname()[0] for sock in server._server._sockets.values()}
+        assert bound == {"127.0.0.1"}  # this machine only unless --host says otherwise
         page = urllib.request.urlopen(server.url, timeout=10).read().decode()
         assert "MeshCat.Viewer" in page and "viewer.connect()" in page and "ffplannerSeek" in page
         js = urllib.request.urlopen(server.url + "main.min.js", timeout=10).read()
