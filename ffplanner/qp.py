@@ -27,7 +27,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
-BACKENDS = ("auto", "proxsuite", "kkt")
+BACKENDS = ("auto", "proxsuite", "kkt", "nullspace")  # nullspace: ffplanner.qp_bounds
 
 _log = logging.getLogger(__name__)
 
@@ -132,8 +132,10 @@ class KKTQP:
         # DOF per node) factorize much faster by SuperLU, which also keeps less storage
         self.use_band = self.banded and max(kl, ku) <= _BAND_MAX
         if self.use_band:
-            self.pos = (kl + ku + rows - cols) * size + cols    # flat index into (ldab, size)
-            self.ab = np.zeros((self.ldab, size), order="C")
+            # band storage in Fortran order (what LAPACK takes without a copy):
+            # K[i, j] lives at ab[kl + ku + i - j, j]
+            self.pos = cols * self.ldab + (kl + ku + rows - cols)
+            self.ab = np.zeros((self.ldab, size), order="F")
         else:
             self.rows_p, self.cols_p = rows, cols
         self._sig = (H.indptr.copy(), H.indices.copy(), A.indptr.copy(), A.indices.copy())
@@ -185,11 +187,10 @@ class KKTQP:
     def _factor_band(self, data: np.ndarray, delta: float = 0.0):
         ab = self.ab
         ab.fill(0.0)
-        flat = ab.ravel()
+        flat = ab.ravel(order="F")   # a view: ab is Fortran-contiguous
         flat[self.pos] = data
         if delta:
-            size = self.n + self.m
-            flat[(self.kl + self.ku) * size + self.inv[:self.n]] += delta
+            flat[self.inv[:self.n] * self.ldab + (self.kl + self.ku)] += delta
         lub, piv, info = sla.lapack.dgbtrf(ab, self.kl, self.ku, overwrite_ab=True)
         if info != 0:
             return None
