@@ -321,8 +321,19 @@ def _segment_transform(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _closures(result: Result) -> list[tuple[str, str]]:
+    """Frame pairs of the loop closures: ``meta["closures"]``, else the ``closures`` of the
+    run's system file (``meta["system_file"]``)."""
+    items = result.meta.get("closures")
+    if items is None and result.meta.get("system_file"):
+        import yaml
+
+        try:
+            with open(result.meta["system_file"], encoding="utf-8") as f:
+                items = (yaml.safe_load(f) or {}).get("closures")
+        except (OSError, yaml.YAMLError, AttributeError) as exc:
+            _log.warning("%s: closures not read (%s)", result.meta["system_file"], exc)
     out = []
-    for c in result.meta.get("closures") or []:
+    for c in items or []:
         if isinstance(c, dict):
             frames = c.get("frames") or [c.get("frame_a"), c.get("frame_b")]
         else:

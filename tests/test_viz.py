@@ -142,6 +142,25 @@ def test_urdf_without_visuals_gets_link_geometry(result, tmp_path):
     assert len(spheres) == 4
 
 
+def test_loop_closures_are_drawn_at_both_frames(result):
+    from ffplanner.viz import build_scene
+
+    # a closure between two frames that coincide (joint3 frame and arm3 body): markers coincide
+    res = dataclasses.replace(result, meta={**result.meta, "closures": [
+        {"name": "c", "frames": ["joint3", "arm3"]}, ["cart", "tip"]]})
+    vis = offline_visualizer()
+    build_scene(vis, res)
+    tracks = animation_tracks(decode(vis.window.messages()))
+    model, _ = robot_models(result)
+    P = joint_placements(result, model)
+    a = tracks["/meshcat/ffplanner/closures/0_joint3_arm3/a"]["position"]
+    b = tracks["/meshcat/ffplanner/closures/0_joint3_arm3/b"]["position"]
+    np.testing.assert_allclose(a, frame_positions(model, P, "joint3"), atol=1e-6)
+    np.testing.assert_allclose(b, a, atol=1e-6)
+    tip = tracks["/meshcat/ffplanner/closures/1_cart_tip/b"]["position"]
+    np.testing.assert_allclose(tip[:, :2], result.y[:, 1:3], atol=1e-6)
+
+
 # -------------------------------------------------------------------------------- page
 def test_plan_writes_a_self_contained_playback_page(run_dir):
     page = (run_dir / "playback.html").read_text()
