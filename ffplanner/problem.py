@@ -11,6 +11,7 @@ from pathlib import Path as FsPath
 
 from .config import Section, load_yaml
 from .errors import ConfigError, UnknownNameError
+from .limits import Limits, Rest, parse_limits, parse_rest
 from .objectives import OBJECTIVES, ControlEffort, Objective, PassiveMotion
 from .paths import PATH_TYPES, Arc, Hold, Horizon, Line, Reference, time_law
 from .scheme import GeneralizedAlpha
@@ -32,6 +33,9 @@ class Problem:
         seed: joint values [rad or m] near the wanted inverse-kinematics branch at the
             start (unlisted joints at rest/neutral).
         name: a label.
+        limits: actuator-effort, joint-position and joint-velocity bounds (inequality
+            rows of the NLP, see :mod:`ffplanner.limits`).
+        rest: optional rest boundary conditions (zero velocities at the start/end).
     """
 
     system: System
@@ -39,6 +43,8 @@ class Problem:
     objectives: list[Objective] = field(default_factory=lambda: [PassiveMotion()])
     seed: dict[str, float] = field(default_factory=dict)
     name: str = "problem"
+    limits: Limits = field(default_factory=Limits)
+    rest: Rest = field(default_factory=Rest)
 
     def with_nodes(self, nodes: int) -> Problem:
         """The same problem on a grid of ``nodes`` nodes."""
@@ -114,7 +120,8 @@ def load_task(path: str | FsPath, system: System | None = None) -> Task:
     path = FsPath(path)
     sec = Section(load_yaml(path), path)
     sec.check_keys(["name", "system", "horizon", "time_law", "paths", "objective", "scheme",
-                    "formulation", "regularization", "initial_guess", "solver"])
+                    "formulation", "regularization", "initial_guess", "solver", "limits",
+                    "rest"])
     if system is None:
         sys_file = (path.parent / sec.string("system")).resolve()
         system = System.from_file(sys_file)
@@ -156,7 +163,7 @@ def load_task(path: str | FsPath, system: System | None = None) -> Task:
     ssec.string("type", "generalized-alpha", choices=["generalized-alpha"])
     scheme = GeneralizedAlpha(ssec.number("rho_inf", 0.5, low=0.0, high=1.0))
     rsec = sec.section("regularization", {})
-    rsec.check_keys(["control", "consistent_start"])
+    rsec.check_keys(["control", "multipliers", "consistent_start"])
     solver_sec = sec.section("solver", {})
     solver_sec.check_keys(["max_iterations", "tol_constraint", "tol_stationarity", "hessian",
                            "convexify", "qp_eps_abs", "line_search", "qp_backend"])
@@ -164,6 +171,7 @@ def load_task(path: str | FsPath, system: System | None = None) -> Task:
         scheme=scheme,
         consistent_start=rsec.boolean("consistent_start", True),
         control_regularization=rsec.number("control", 1e-8, low=0.0),
+        multiplier_regularization=rsec.number("multipliers", 1e-6, low=0.0),
         hessian=solver_sec.string("hessian", "gauss-newton", choices=["exact", "gauss-newton"]),
         convexify=solver_sec.boolean("convexify", False))
     solver = SQPOptions(
@@ -172,7 +180,8 @@ def load_task(path: str | FsPath, system: System | None = None) -> Task:
         tol_stationarity=solver_sec.number("tol_stationarity", 1e-7, low=0.0, low_open=True),
         qp_eps_abs=solver_sec.number("qp_eps_abs", 1e-9, low=0.0, low_open=True),
         line_search=solver_sec.boolean("line_search", True),
-        qp_backend=solver_sec.string("qp_backend", "auto", choices=["auto", "proxsuite", "kkt"]))
+        qp_backend=solver_sec.string("qp_backend", "auto",
+                                     choices=["auto", "proxsuite", "kkt", "nullspace"]))
     gsec = sec.section("initial_guess", {})
     gsec.check_keys(["seed"])
     seed_sec = gsec.section("seed", {})
@@ -183,6 +192,8 @@ def load_task(path: str | FsPath, system: System | None = None) -> Task:
                                    field=f"initial_guess.seed.{j}")
         seed[j] = seed_sec.number(j)
     formulation = sec.string("formulation", "minimal", choices=list(FORMULATIONS))
+    limits = parse_limits(sec.section("limits"), system) if "limits" in sec else Limits()
+    rest = parse_rest(sec.raw("rest"), path) if "rest" in sec else Rest()
     problem = Problem(system, Reference(paths, law, horizon), objectives, seed,
-                      name=sec.string("name", path.stem))
+                      name=sec.string("name", path.stem), limits=limits, rest=rest)
     return Task(problem, transcription, solver, formulation, source=str(path))

@@ -40,6 +40,10 @@ class TranscriptionOptions:
     Attributes:
         scheme: the generalized-α parameters (from ρ∞).
         consistent_start: impose ``a_1 = qdd_1`` (well-posedness, SPEC §1).
+        multiplier_regularization: ``ε_λ`` of ``ε_λ Σ h ‖λ‖²`` for loop-closure systems: the
+            multipliers have spurious generalized-α modes of their own that no control sees
+            (on the four-bar, ε_λ = 1e-8 leaves the SQP crawling; 1e-6 converges in 3
+            iterations and moves J by 1e-10 relative); J is reported without it.
         control_regularization: ``ε`` of the term ``ε Σ h ‖u‖²`` [1/N² s] added to the
             objective for well-posedness; J is reported without it.
         hessian: ``"gauss-newton"`` (the objective's exact Hessian, constraint curvature
@@ -53,6 +57,7 @@ class TranscriptionOptions:
     scheme: GeneralizedAlpha = field(default_factory=GeneralizedAlpha)
     consistent_start: bool = True
     control_regularization: float = 1e-8
+    multiplier_regularization: float = 1e-6
     hessian: str = "gauss-newton"
     convexify: bool = False
 
@@ -215,8 +220,10 @@ class NLP:
         """``J = Σ_{k<N} h (Σ w_q e² + Σ w_u u²)`` [+ ``ε Σ h ‖u‖²`` when ``regularized``]."""
         z = self.split(x)
         e = self._displacement(z["q"])
+        reg = self.h * self.options.multiplier_regularization * float(np.sum(z["lam"] ** 2)) \
+            if regularized else 0.0
         return float(self.node_weight @ ((e**2) @ self.wq)
-                     + np.sum(self._u_weights(regularized) * z["u"] ** 2))
+                     + np.sum(self._u_weights(regularized) * z["u"] ** 2)) + reg
 
     def _u_weights(self, regularized: bool = True) -> np.ndarray:
         """Weights of ``u²`` per node (N, nu): the objective's, on nodes ``k < N`` (Eq. 11),
@@ -233,6 +240,9 @@ class NLP:
         G = np.zeros((self.N, self.nx))
         G[:, :self.nv] = 2 * self.node_weight[:, None] * self.wq[None, :] * e
         G[:, self.off["u"]:] = 2 * self._u_weights() * z["u"]
+        if self.m:  # ε Σ h ‖λ‖²: the multipliers' spurious modes get curvature too
+            G[:, self.off["lam"]:self.off["u"]] = 2 * self.h \
+                * self.options.multiplier_regularization * z["lam"]
         return G.ravel()
 
     # -------------------------------------------------------- constraints
@@ -412,6 +422,8 @@ class NLP:
         else:
             P.add("node", self.cols("q", nv), self.cols("q", nv))
         P.add("u", self.cols("u", nu), self.cols("u", nu))
+        if self.m:
+            P.add("lam", self.cols("lam", self.m), self.cols("lam", self.m))
         P.finalize()
         self.hess = P
 
@@ -440,6 +452,8 @@ class NLP:
         else:
             P.data[P.slices["node"]] = hq.ravel()
         P.data[P.slices["u"]] = (2 * self._u_weights()).ravel()
+        if self.m:
+            P.data[P.slices["lam"]] = 2 * self.h * self.options.multiplier_regularization
         return P.matrix()
 
 
