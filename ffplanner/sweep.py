@@ -388,11 +388,15 @@ def plot_overlay(sw: SweepResult, path: str | Path) -> None:
         T = float(first.t[-1])
         ax.axvspan(0, pre, color="0.9")
         ax.axvspan(T - post, T, color="0.9")
-    axes[0, 0].legend(fontsize=7, ncol=2)
     axes[-1, 0].set_xlabel("t [s] (pre/post-actuation shaded)")
     nfail = len(sw.rows) - len(good)
     fig.suptitle(f"Sweep over {', '.join(names)}" + (f" ({nfail} case(s) failed, not drawn)"
                                                     if nfail else ""))
-    fig.tight_layout()
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    ncol = 3
+    legend_rows = -(-len(labels) // ncol)
+    bottom = min(0.4, 0.012 * (legend_rows + 1) * 8 / len(panels) + 0.02)
+    fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, bottom, 1, 0.97))
     fig.savefig(path, dpi=110, format="png")
     plt.close(fig)
