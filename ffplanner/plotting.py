@@ -106,6 +106,14 @@ def _caption(results: Sequence[Result]) -> str:
     return "shaded: pre-/post-actuation of the first run"
 
 
+def _column(names: Sequence[str], name: str) -> int | None:
+    """Index of ``name`` in ``names`` (runs overlay by name: a run lacking it is left out)."""
+    try:
+        return list(names).index(name)
+    except ValueError:
+        return None
+
+
 def servo_error_figure(results: Sequence[Result], labels: Sequence[str] | None = None):
     """``|y - y_d|`` [m] per output component vs time, log scale."""
     plt = _pyplot()
@@ -114,8 +122,9 @@ def servo_error_figure(results: Sequence[Result], labels: Sequence[str] | None =
     for (color, label), r in zip(_styles(results, labels), results, strict=True):
         err = np.maximum(np.abs(r.y - r.y_des), ERROR_FLOOR)
         for i, ax in enumerate(axes):
-            if i < err.shape[1]:
-                ax.semilogy(r.t, err[:, i], color=color, label=label or None)
+            j = _column(r.output_names, names[i])
+            if j is not None:
+                ax.semilogy(r.t, err[:, j], color=color, label=label or None)
     for i, ax in enumerate(axes):
         ax.set_ylabel(f"|{names[i]} err| [m]")
         _shade(ax, results[0])
@@ -136,8 +145,9 @@ def joint_figure(results: Sequence[Result], labels: Sequence[str] | None = None)
     fig, axes = _grid(len(names), plt)
     for (color, label), r in zip(_styles(results, labels), results, strict=True):
         for i, ax in enumerate(axes):
-            if i < r.q.shape[1]:
-                ax.plot(r.t, r.q[:, i], color=color, label=label or None)
+            j = _column(r.coordinate_names, names[i])
+            if j is not None and j < r.q.shape[1]:
+                ax.plot(r.t, r.q[:, j], color=color, label=label or None)
     passive = set(results[0].passive_names)
     for i, ax in enumerate(axes):
         tag = " (passive)" if names[i] in passive else ""
@@ -159,8 +169,9 @@ def control_figure(results: Sequence[Result], labels: Sequence[str] | None = Non
     fig, axes = _grid(max(len(names), 1), plt)
     for (color, label), r in zip(_styles(results, labels), results, strict=True):
         for i, ax in enumerate(axes):
-            if i < r.u.shape[1]:
-                ax.plot(r.t, r.u[:, i], color=color, label=label or None)
+            j = _column(r.actuator_names, names[i]) if names else None
+            if j is not None:
+                ax.plot(r.t, r.u[:, j], color=color, label=label or None)
     for i, ax in enumerate(axes):
         if i < len(names):
             ax.set_ylabel(f"u {names[i]}\n[{_unit(types, names[i], 'u')}]", fontsize=8)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -125,6 +126,12 @@ def test_overlay_of_two_runs(result, other, close_figures):
     fig = control_figure([result, other], ["a", "b"])
     close_figures.append(fig)
     assert [ln.get_label() for ln in fig.axes[0].lines] == ["a", "b"]
+    # runs overlay by coordinate name: a run without a coordinate is left out of its axis
+    renamed = dataclasses.replace(other, coordinate_names=["s", "joint1", "joint2", "joint3"])
+    fig = joint_figure([result, renamed], ["a", "b"])
+    close_figures.append(fig)
+    assert [len(ax.lines) for ax in fig.axes] == [1, 2, 2, 2]
+    np.testing.assert_array_equal(fig.axes[1].lines[1].get_ydata(), other.q[:, 1])
 
 
 def test_plot_command_overlays_runs(run_dir, other, tmp_path, capsys):
