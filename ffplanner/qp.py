@@ -110,6 +110,7 @@ class KKTQP:
         self.inv[self.perm] = np.arange(n + m)
         self.n, self.m = n, m
         self.banded = banded
+        self.refine_tol = 1e-14
         self._sig: tuple | None = None
 
     # ------------------------------------------------------------ structure
@@ -174,12 +175,15 @@ class KKTQP:
                               attempts, time.perf_counter() - t0)
         sol = np.empty_like(rhs)
         sol[p] = solve_p(rhs[p])
-        # one step of iterative refinement, residual by sparse products
+        # one step of iterative refinement when the residual (by sparse products) asks
+        # for it; the band triangular solves are memory-bound, so skip a needless one
         d, y = sol[:self.n], sol[self.n:]
         res = np.concatenate([-g - H @ d - A.T @ y, b - A @ d])
-        corr = np.empty_like(res)
-        corr[p] = solve_p(res[p])
-        sol += corr
+        if np.max(np.abs(res), initial=0.0) > self.refine_tol * max(
+                1.0, float(np.max(np.abs(rhs), initial=0.0))):
+            corr = np.empty_like(res)
+            corr[p] = solve_p(res[p])
+            sol += corr
         status = "solved" if np.all(np.isfinite(sol)) else "failed"
         return QPSolution(sol[:self.n], sol[self.n:], np.zeros(0), status, attempts,
                           time.perf_counter() - t0)
