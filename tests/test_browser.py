@@ -12,6 +12,7 @@ import signal
 import socket
 import subprocess
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -80,6 +81,19 @@ class RecordingProxy:
         self.sock.close()
 
 
+def _group_ends(pgid: int, within: float = 5.0) -> bool:
+    """Whether the process group ``pgid`` (the browser and its helpers) is gone within ``within`` s."""
+    deadline = time.monotonic() + within
+    while True:
+        try:
+            os.killpg(pgid, 0)
+        except ProcessLookupError:
+            return True
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(0.05)
+
+
 def screenshot(page: Path, t: float, out: Path, proxy: RecordingProxy, profile: Path) -> np.ndarray:
     """Screenshot of ``page`` paused at animation time ``t`` [s], as an (H, W, 3) array in [0, 1]."""
     import matplotlib.image as mpimg
@@ -91,8 +105,9 @@ def screenshot(page: Path, t: float, out: Path, proxy: RecordingProxy, profile: 
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     try:
         _, err = proc.communicate(timeout=60)
+        assert _group_ends(proc.pid), "chromium left processes behind"
     finally:
-        if proc.poll() is None:  # never leave a browser behind
+        if proc.poll() is None or not _group_ends(proc.pid, 0.0):  # never leave a browser behind
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
     assert out.is_file(), f"chromium wrote no screenshot (exit {proc.returncode}): {err[-2000:]!r}"

@@ -272,6 +272,9 @@ def test_view_command_serves_until_interrupted(run_dir):
         assert "MeshCat.Viewer" in page
         kinds = [c["type"] for c in decode(asyncio.run(_receive_scene(f"ws://127.0.0.1:{port}/")))]
         assert kinds.count("set_animation") == 1 and kinds.count("set_object") >= 9
+        children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children")
+        if children.exists():  # the view command starts no server process of its own
+            assert children.read_text().split() == []
         proc.send_signal(signal.SIGINT)
         rc = proc.wait(timeout=20)
         assert rc == 0, proc.stderr.read()
