@@ -438,9 +438,10 @@ def build_scene(vis, result: Result) -> Scene:
     # animation over the whole horizon, t measured from its start
     anim = Animation(default_framerate=FPS)
     t0 = float(result.t[0])
+    moving = [j for j in range(model.njoints) if np.ptp(placements[:, j], axis=0).max() > 0.0] or [0]
     for k in range(len(result.t)):
         with anim.at_frame(vis, (float(result.t[k]) - t0) * FPS) as frame:
-            for j in range(model.njoints):
+            for j in moving:
                 frame[f"{ROOT}/robot/{names[j]}"].set_transform(placements[k, j])
             for key, (pa, pb) in closures.items():
                 for sub, p in (("a", pa[k]), ("b", pb[k])):
