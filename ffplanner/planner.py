@@ -9,6 +9,7 @@ from importlib import metadata
 import numpy as np
 
 from . import sqp
+from .errors import ConfigError
 from .guess import rigid_guess
 from .problem import Problem, Task
 from .result import Result
@@ -33,6 +34,14 @@ def build(problem: Problem, options: TranscriptionOptions | None = None) -> NLP:
     return transcribe(problem, options)
 
 
+def _bound_violation(nlp: NLP, x: np.ndarray) -> float:
+    """Largest violation of the inequality limits (0 without limits)."""
+    from .limits import violation
+
+    rows = getattr(nlp, "inequalities", None)
+    return violation(rows, x) if rows is not None and nlp.euclidean else 0.0
+
+
 def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
     """Package an SQP result with residual checks computed from the final iterate."""
     sys = nlp.system
@@ -46,13 +55,16 @@ def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
         "max_integration_residual": float(np.abs(c[nlp.row["ga"]]).max()),
         "max_constraint_violation": float(np.abs(c).max()),
         "stationarity": float(res.stationarity),
+        "max_bound_violation": _bound_violation(nlp, res.x),
     }
     for o in sys.outputs:
         residuals[f"max_servo_error_{o.name}"] = float(servo[:, sys.output_slice(o.name)].max())
     s = nlp.options.scheme
     meta = {"nodes": nlp.N, "rho_inf": s.rho_inf, "h": nlp.h, "T": float(nlp.t[-1]),
             "pre": nlp.horizon.pre, "motion": nlp.horizon.motion, "post": nlp.horizon.post,
-            "formulation": "minimal", "system": sys.name, "problem": nlp.problem.name,
+            "formulation": "absolute" if hasattr(sys, "minimal") else "minimal",
+            "minimal_nq": sys.minimal.nq if hasattr(sys, "minimal") else sys.nq,
+            "system": sys.name, "problem": nlp.problem.name,
             "objective_regularized": nlp.objective(res.x, regularized=True),
             "control_regularization": nlp.options.control_regularization,
             "consistent_start": nlp.options.consistent_start, "hessian": nlp.options.hessian,
@@ -73,6 +85,20 @@ def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
                   history=res.history, timings=timings, residuals=residuals, meta=meta)
 
 
+def formulate(problem: Problem, formulation: str = "minimal") -> Problem:
+    """``problem`` in the given formulation: ``"minimal"`` (as loaded) or ``"absolute"``
+    (:class:`ffplanner.absolute.AbsoluteSystem` generated from the same URDF)."""
+    if formulation == "minimal":
+        return problem
+    if formulation == "absolute":
+        from dataclasses import replace
+
+        from .absolute import AbsoluteSystem
+
+        return replace(problem, system=AbsoluteSystem(problem.system))
+    raise ConfigError(f"got {formulation!r}", field="formulation", expected="minimal or absolute")
+
+
 def plan(problem: Problem | Task, options: TranscriptionOptions | None = None,
          solver: SQPOptions | None = None, callback=None) -> Result:
     """Plan the feed-forward for ``problem`` (or a loaded :class:`Task`).
@@ -85,7 +111,7 @@ def plan(problem: Problem | Task, options: TranscriptionOptions | None = None,
     if isinstance(problem, Task):
         options = options or problem.transcription
         solver = solver or problem.solver
-        problem = problem.problem
+        problem = formulate(problem.problem, problem.formulation)
     t0 = time.perf_counter()
     nlp = build(problem, options)
     x0 = rigid_guess(nlp, problem.seed)

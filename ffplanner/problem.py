@@ -19,7 +19,7 @@ from .sqp import SQPOptions
 from .system import System
 from .transcription import TranscriptionOptions
 
-FORMULATIONS = ("minimal",)
+FORMULATIONS = ("minimal", "absolute")
 
 
 @dataclass

@@ -47,8 +47,9 @@ class SQPOptions:
         line_search: Armijo backtracking on the ℓ1 merit (off: full steps).
         armijo: sufficient-decrease constant; backtrack: step reduction factor;
         min_step: smallest step length tried before failing.
-        qp_backend: ``"auto"`` (KKT solve without inequality rows, ProxSuite with them),
-            ``"proxsuite"`` or ``"kkt"`` (see :mod:`ffplanner.qp`).
+        qp_backend: ``"auto"`` (KKT solve without inequality rows, ``"nullspace"`` with
+            them: KKT solve + dense reduced QP, :mod:`ffplanner.qp_bounds`),
+            ``"proxsuite"`` (sparse ProxSuite) or ``"kkt"`` (see :mod:`ffplanner.qp`).
     """
 
     max_iterations: int = 50
@@ -182,9 +183,15 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
         if qp is None:
             backend = opts.qp_backend
             if backend == "auto":
-                backend = "proxsuite" if n_in else "kkt"
-            qp = (ProxSuiteQP(n, n_eq, n_in, opts.qp_eps_abs, opts.qp_mu_eq, opts.qp_max_iter)
-                  if backend == "proxsuite" else KKTQP(nlp.var_node, nlp.row_node))
+                backend = "nullspace" if n_in else "kkt"
+            if backend == "nullspace":
+                from .qp_bounds import NullspaceQP
+
+                qp = NullspaceQP(nlp.var_node, nlp.row_node, n_in)
+            elif backend == "proxsuite":
+                qp = ProxSuiteQP(n, n_eq, n_in, opts.qp_eps_abs, opts.qp_mu_eq, opts.qp_max_iter)
+            else:
+                qp = KKTQP(nlp.var_node, nlp.row_node)
         sol = qp.solve(H, g, Jc, -c, C, lo - C @ x if n_in else None,
                        up - C @ x if n_in else None,
                        eps_abs=min(opts.qp_eps_abs, max(opts.qp_eps_min, 0.01 * viol)))

@@ -137,6 +137,9 @@ class NLP:
         self.off = {"q": 0, "v": nv, "qdd": 2 * nv, "a": 3 * nv, "lam": 4 * nv, "u": 4 * nv + m}
         self.soff = {"q": 0, "v": nq, "qdd": nq + nv, "a": nq + 2 * nv, "lam": nq + 3 * nv,
                      "u": nq + 3 * nv + m}
+        # coordinates without inertia (the joint coordinates of the absolute formulation):
+        # their generalized-alpha velocity/acceleration modes are seen by nothing else
+        self.massless = np.asarray(getattr(sys, "massless_v", []), dtype=int)
         self._objective_setup()
         self._rows_setup()
         self._jacobian_setup()
@@ -221,7 +224,8 @@ class NLP:
         z = self.split(x)
         e = self._displacement(z["q"])
         reg = self.h * self.options.multiplier_regularization * float(np.sum(z["lam"] ** 2)) \
-            if regularized else 0.0
+            + self.h * self.options.control_regularization \
+            * float(np.sum(z["qdd"][:, self.massless] ** 2)) if regularized else 0.0
         return float(self.node_weight @ ((e**2) @ self.wq)
                      + np.sum(self._u_weights(regularized) * z["u"] ** 2)) + reg
 
@@ -240,6 +244,9 @@ class NLP:
         G = np.zeros((self.N, self.nx))
         G[:, :self.nv] = 2 * self.node_weight[:, None] * self.wq[None, :] * e
         G[:, self.off["u"]:] = 2 * self._u_weights() * z["u"]
+        if len(self.massless):  # ε Σ h qdd² on massless coordinates (their modes)
+            G[:, self.off["qdd"] + self.massless] = 2 * self.h * self.options.control_regularization \
+                * z["qdd"][:, self.massless]
         if self.m:  # ε Σ h ‖λ‖²: the multipliers' spurious modes get curvature too
             G[:, self.off["lam"]:self.off["u"]] = 2 * self.h \
                 * self.options.multiplier_regularization * z["lam"]
@@ -422,6 +429,9 @@ class NLP:
         else:
             P.add("node", self.cols("q", nv), self.cols("q", nv))
         P.add("u", self.cols("u", nu), self.cols("u", nu))
+        if len(self.massless) and self.options.hessian != "exact":
+            c = self.cols("qdd", nv)[:, self.massless]
+            P.add("qdd_reg", c, c)
         if self.m:
             P.add("lam", self.cols("lam", self.m), self.cols("lam", self.m))
         P.finalize()
@@ -446,12 +456,17 @@ class NLP:
                 B[k, :nv, :nv] += sys.output_hessian(qk, nu_[k])
             idx = np.arange(nv)
             B[:, idx, idx] += hq
+            if len(self.massless):
+                ii = 2 * nv + self.massless
+                B[:, ii, ii] += 2 * self.h * self.options.control_regularization
             if self.options.convexify:
                 B = _clip_psd(B)
             P.data[P.slices["node"]] = B.ravel()
         else:
             P.data[P.slices["node"]] = hq.ravel()
         P.data[P.slices["u"]] = (2 * self._u_weights()).ravel()
+        if "qdd_reg" in P.slices:
+            P.data[P.slices["qdd_reg"]] = 2 * self.h * self.options.control_regularization
         if self.m:
             P.data[P.slices["lam"]] = 2 * self.h * self.options.multiplier_regularization
         return P.matrix()
