@@ -8,6 +8,12 @@ spring-damper forces of the passive joints added by hand,
 
     qdd = ABA(q, v, tau),   tau = A u(t) - K (q - q_rest) - D v   [N or N m].
 
+Closed loops (systems with loop closures ``Φ(q) = 0``) use the constraint dynamics
+instead: the index-1 KKT system with CRBA/RNEA and Baumgarte stabilization, see
+:func:`constrained_dynamics`; the planned initial velocity is projected onto
+``B v = 0`` (the transcription imposes ``Φ = 0`` only at the nodes), and the replay
+reports the closure drift.
+
 ``u(t)`` is interpolated **piecewise linearly** between the nodes: the
 generalized-α transcription enforces the equations of motion at the nodes only, with
 ``u_k`` paired with ``qdd_k`` at ``t_k``, so the linear interpolant is the
@@ -60,6 +66,8 @@ class ReplayOptions:
         feedforward: apply the planned ``u`` (``False``: feedback alone).
         samples_per_interval: output samples per grid interval (1: the nodes only; more
             needs a reference).
+        baumgarte: ω [rad/s] of the Baumgarte stabilization ``B qdd = −Ḃv − 2ω B v − ω² Φ``
+            of loop closures (closed-loop systems only).
     """
 
     method: str = "DOP853"
@@ -69,6 +77,7 @@ class ReplayOptions:
     kd: float | tuple[float, ...] = 0.0
     feedforward: bool = True
     samples_per_interval: int = 1
+    baumgarte: float = 20.0
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -167,6 +176,9 @@ def check_consistency(system: System, result: Result, tol: float = 1e-6) -> floa
                           expected="the system the run was planned with")
     res = np.array([system.dynamics(result.q[k], result.v[k], result.qdd[k], result.u[k])
                     for k in range(len(result.t))])
+    if system.nlam:
+        for k in range(len(result.t)):
+            res[k] += system.closure(result.q[k])[1].T @ result.lam[k]
     scale = 1.0 + float(np.abs(result.u).max())
     worst = float(np.abs(res).max()) / scale
     if worst > tol:
@@ -190,6 +202,43 @@ def forward_dynamics(system: System, data: pin.Data, q: np.ndarray, v: np.ndarra
     return pin.aba(system.model, data, q, v, tau)
 
 
+def constrained_dynamics(system: System, data: pin.Data, q: np.ndarray, v: np.ndarray,
+                         u: np.ndarray, omega: float = 20.0) -> tuple[np.ndarray, np.ndarray]:
+    """Accelerations and multipliers of a closed-loop system, shapes (nv,), (m,).
+
+    Solves the index-1 KKT system ``[M Bᵀ; B 0] [qdd; λ] = [A u − n; −Ḃv − 2ω B v − ω² Φ]``
+    with ``n = RNEA(q, v, 0) + K (q − q_rest) + D v`` (Pinocchio CRBA/RNEA; springs,
+    dampers added here), ``Φ, B`` the loop closures and Baumgarte stabilization ``ω``
+    [rad/s]. ``Ḃ v`` is the difference of the frames' classical accelerations at
+    ``qdd = 0`` for point closures, central differences of ``B`` along ``v`` otherwise.
+    """
+    model = system.model
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    n = pin.rnea(model, data, q, v, np.zeros(system.nv)) \
+        + system.K * system.elastic_displacement(q) + system.D * v
+    phi, B = system.closure(q)
+    if all(c.kind in ("planar_point", "point") for c in system.closures):
+        pin.forwardKinematics(model, data, q, v, np.zeros(system.nv))
+        pin.updateFramePlacements(model, data)
+        parts = []
+        for c in system.closures:
+            acc = [pin.getFrameClassicalAcceleration(model, data, f, pin.LOCAL_WORLD_ALIGNED)
+                   .linear for f in (c.frame_a_id, c.frame_b_id)]
+            parts.append((acc[0] - acc[1])[list(c.axes)])
+        bdot_v = np.concatenate(parts)
+    else:
+        eps = 1e-7
+        Bp = system.closure(pin.integrate(model, q, eps * v))[1]
+        Bm = system.closure(pin.integrate(model, q, -eps * v))[1]
+        bdot_v = (Bp - Bm) @ v / (2 * eps)
+    m = len(phi)
+    kkt = np.block([[M, B.T], [B, np.zeros((m, m))]])
+    rhs = np.concatenate([system.A @ u - n, -bdot_v - 2 * omega * (B @ v) - omega**2 * phi])
+    sol = np.linalg.solve(kkt, rhs)
+    return sol[:system.nv], sol[system.nv:]
+
+
 def replay(result: Result, system: System, options: ReplayOptions | None = None,
            reference=None, check: bool = True) -> ReplayResult:
     """Integrate the forward dynamics under the planned controls of ``result``.
@@ -211,8 +260,6 @@ def replay(result: Result, system: System, options: ReplayOptions | None = None,
         FFPlannerError: the integrator fails (e.g. the state blows up).
     """
     options = options or ReplayOptions()
-    if system.nlam:
-        raise FFPlannerError("replay of closed-loop (DAE) systems is not implemented yet")
     if not system.is_euclidean:
         raise FFPlannerError("replay supports Euclidean configuration spaces (nq == nv) only; "
                              f"this system has nq = {system.nq}, nv = {system.nv}")
@@ -224,6 +271,7 @@ def replay(result: Result, system: System, options: ReplayOptions | None = None,
     wall0 = time.perf_counter()
     data = system.model.createData()
     nq, nu = system.nq, system.nu
+    closed = system.nlam > 0
     kp = _gains(options.kp, nu, "kp")
     kd = _gains(options.kd, nu, "kd")
     act = system.actuated_v
@@ -232,8 +280,14 @@ def replay(result: Result, system: System, options: ReplayOptions | None = None,
     ff = 1.0 if options.feedforward else 0.0
     N = len(tk)
     m = options.samples_per_interval
+    v0 = V[0].copy()
+    initial_bv = 0.0
+    if closed:  # the transcription enforces Φ = 0 at the nodes, not B v = 0: project v_1
+        B = system.closure(Q[0])[1]
+        initial_bv = float(np.abs(B @ v0).max())
+        v0 = v0 - np.linalg.pinv(B) @ (B @ v0)
     ts = [np.array([tk[0]])]
-    zs = [np.concatenate([Q[0], V[0]])[:, None]]
+    zs = [np.concatenate([Q[0], v0])[:, None]]
     z = zs[0][:, 0].copy()
     nfev = 0
 
@@ -249,7 +303,11 @@ def replay(result: Result, system: System, options: ReplayOptions | None = None,
             if feedback:
                 qr, vr = _planned_state(Q, V, QDD, k, s, h)
                 u = u + kp * (qr[act] - q[act]) + kd * (vr[act] - v[act])
-            return np.concatenate([v, forward_dynamics(system, data, q, v, u)])
+            if closed:
+                qdd = constrained_dynamics(system, data, q, v, u, options.baumgarte)[0]
+            else:
+                qdd = forward_dynamics(system, data, q, v, u)
+            return np.concatenate([v, qdd])
 
         t_eval = np.linspace(t0, t1, m + 1)[1:]
         t_eval[-1] = t1
@@ -298,6 +356,11 @@ def replay(result: Result, system: System, options: ReplayOptions | None = None,
     node_idx = np.arange(0, len(t), m)
     stats["max_state_deviation_at_nodes"] = {
         "q": float(np.abs(q[node_idx] - Q).max()), "v": float(np.abs(v[node_idx] - V).max())}
+    if closed:
+        stats["max_closure_violation"] = float(max(np.abs(system.closure(qq)[0]).max()
+                                                   for qq in q))
+        stats["baumgarte_rad_s"] = options.baumgarte
+        stats["initial_velocity_closure_residual"] = initial_bv
     stats["nfev"] = nfev
     stats["wall_time_s"] = time.perf_counter() - wall0
     stats["nodes"] = N

@@ -147,3 +147,40 @@ def test_cli_replay(tmp_path, run100, capsys):
     assert main(["replay", str(run), "--kp", "1,2"]) == 2
     assert "one per actuator" in capsys.readouterr().err
     assert main(["replay", str(tmp_path / "nothing")]) == 2
+
+
+FOURBAR = TASK.parents[1] / "fourbar" / "task.yaml"
+
+
+def test_constrained_dynamics_satisfies_the_dae():
+    """KKT accelerations: EoM with B^T lambda, and B qdd + Bdot v = 0 (Bdot v by differences)."""
+    import pinocchio as pin
+
+    from ffplanner.replay import constrained_dynamics
+
+    sys = load_task(FOURBAR).problem.system
+    data = sys.model.createData()
+    rng = np.random.default_rng(3)
+    for _ in range(4):
+        q = rng.uniform(-1.0, 1.0, sys.nq)
+        v = rng.uniform(-1.0, 1.0, sys.nv)
+        u = rng.uniform(-2.0, 2.0, sys.nu)
+        qdd, lam = constrained_dynamics(sys, data, q, v, u, omega=0.0)
+        _, B = sys.closure(q)
+        assert np.abs(sys.dynamics(q, v, qdd, u) + B.T @ lam).max() < 1e-9
+        eps = 1e-6
+        Bdot_v = (sys.closure(pin.integrate(sys.model, q, eps * v))[1]
+                  - sys.closure(pin.integrate(sys.model, q, -eps * v))[1]) @ v / (2 * eps)
+        assert np.abs(B @ qdd + Bdot_v).max() < 1e-6
+
+
+def test_closed_loop_replay_keeps_the_loop_closed():
+    task = load_task(FOURBAR)
+    res = plan(task)
+    assert res.converged
+    sys = task.problem.system
+    ff = replay(res, sys)
+    assert ff.stats["max_closure_violation"] < 1e-9
+    ff_pd = replay(res, sys, ReplayOptions(kp=5.0, kd=0.5))
+    pd = replay(res, sys, ReplayOptions(kp=5.0, kd=0.5, feedforward=False))
+    assert pd.max_deviation("point") > 20 * ff_pd.max_deviation("point")
