@@ -1,0 +1,95 @@
+"""Paper Fig. 8: the planner against stable inversion on the serial machine.
+
+    python scripts/studies/fig8_stable_inversion.py [--nodes 100,150,200]
+        [--out runs/studies/fig8_stable_inversion]
+
+Solves the stable-inversion BVP once (:mod:`ffplanner.stable_inversion`), plans the task
+at each N, and prints the relative L2 differences of β(t) and of every control on the
+planner's grid, and the relative difference of J. Writes ``fig8.json`` and
+``fig8.png`` (phase diagram (β, β̇) of both, and T1(t)) into the output folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ffplanner import stable_inversion as si
+from ffplanner.planner import plan
+from ffplanner.problem import load_task
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--task", default=str(ROOT / "robots" / "serial_cart" / "task.yaml"))
+    ap.add_argument("--nodes", default="100,150,200")
+    ap.add_argument("--out", default=str(ROOT / "runs" / "studies" / "fig8_stable_inversion"))
+    args = ap.parse_args(argv)
+    task = load_task(args.task)
+    inv = si.solve(task.problem)
+    print(f"stable inversion: {inv.bvp_nodes} BVP nodes, {inv.solve_time_s:.1f} s; eigenvalues "
+          f"at start {np.round(inv.eigenvalues_start.real, 3)}, at end "
+          f"{np.round(inv.eigenvalues_end.real, 3)}")
+    rows, runs = [], []
+    for n in (int(x) for x in args.nodes.split(",")):
+        t = task.override(nodes=n)
+        res = plan(t)
+        s = inv.at(res.t)
+        c = si.compare(res, s)
+        rows.append({"nodes": n, "converged": res.converged, **c})
+        runs.append((n, res, s))
+        us = ", ".join(f"{k} {v * 100:.2f} %" for k, v in c["u"].items())
+        print(f"N = {n:4d}: beta {c['beta'] * 100:.3f} %, J {c['objective'] * 100:.3f} % "
+              f"(planner {c['objective_planner']:.6f}, stable inversion "
+              f"{c['objective_stable_inversion']:.6f}); controls {us}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    doc = {"task": args.task, "bvp_nodes": inv.bvp_nodes, "bvp_tol": inv.info["tol"],
+           "eigenvalues_start": inv.eigenvalues_start.real.tolist(),
+           "eigenvalues_end": inv.eigenvalues_end.real.tolist(), "rows": rows}
+    tmp = out / ".fig8.json.tmp"
+    tmp.write_text(json.dumps(doc, indent=1) + "\n")
+    os.replace(tmp, out / "fig8.json")
+    _plot(inv, runs, out / "fig8.png")
+    print(f"wrote {out}")
+    return 0
+
+
+def _plot(inv, runs, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fine = inv.at(np.linspace(inv.t[0], inv.t[-1], 1001))
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
+    ax1.plot(fine.beta[:, 0], fine.beta_dot[:, 0], "k-", lw=2, label="stable inversion")
+    ax2.plot(fine.t, fine.u[:, 1], "k-", lw=2, label="stable inversion")
+    for n, res, _ in runs:
+        ax1.plot(res.beta[:, 0], res.beta_dot[:, 0], ".-", ms=3, lw=0.8, label=f"planner N={n}")
+        ax2.plot(res.t, res.u[:, 1], ".-", ms=3, lw=0.8, label=f"planner N={n}")
+    ax1.set_xlabel("β [rad]")
+    ax1.set_ylabel("dβ/dt [rad/s]")
+    ax1.set_title("phase diagram of the internal dynamics")
+    ax2.set_xlabel("t [s]")
+    ax2.set_ylabel(f"{runs[0][1].actuator_names[1]} [N m]")
+    ax2.set_title("control T1")
+    for ax in (ax1, ax2):
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    tmp = path.with_name("." + path.stem + ".tmp.png")
+    fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
