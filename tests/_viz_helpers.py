@@ -20,7 +20,7 @@ def serial_run_dir(base: Path) -> Path:
     if "serial" not in _RUNS:
         from ffplanner.cli import main
 
-        out = base / "serial"
+        out = base / "viz-serial-run"
         rc = main(["plan", str(SERIAL_TASK), "--out", str(out), "--quiet"])
         assert rc == 0
         _RUNS["serial"] = out
