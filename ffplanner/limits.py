@@ -155,8 +155,14 @@ def _check_name(system, b: Bound) -> None:
 
 @dataclass(frozen=True)
 class Rest:
-    """Optional rest boundary conditions: all velocities zero at the first node
-    (``start``) and/or the last node (``end``).
+    """Optional rest boundary conditions: velocities zero at the first node
+    (``start``) and/or the last node (``end``) — of all coordinates
+    (``coordinates="all"``) or of the passive joints only (``"passive"``).
+
+    Measured on the serial case (N = 60): ``start`` with all coordinates converges in 4
+    iterations; ``end`` with all coordinates does not (forcing the discrete actuated
+    velocities of the generalized-α scheme to zero at the last node excites its
+    spurious mode: QP steps of 1e5 in ``qdd``); use ``coordinates="passive"`` there.
 
     With exact servo constraints the internal (zero) dynamics is autonomous while the
     outputs are held, so each condition removes freedom from the pre-/post-actuation
@@ -165,6 +171,12 @@ class Rest:
 
     start: bool = False
     end: bool = False
+    coordinates: str = "all"
+
+    def __post_init__(self) -> None:
+        if self.coordinates not in ("all", "passive"):
+            raise ConfigError(f"got {self.coordinates!r}", field="rest.coordinates",
+                              expected="all or passive")
 
 
 @dataclass
@@ -289,10 +301,11 @@ def parse_limits(sec: Section, system) -> Limits:
 
 
 def parse_rest(raw: Any, file: Any) -> Rest:
-    """Read the task's ``rest: {start: bool, end: bool}`` section."""
+    """Read the task's ``rest: {start: bool, end: bool, coordinates: all|passive}``."""
     sec = Section(raw if isinstance(raw, Mapping) else raw, file, "rest")
-    sec.check_keys(["start", "end"])
-    return Rest(sec.boolean("start", False), sec.boolean("end", False))
+    sec.check_keys(["start", "end", "coordinates"])
+    return Rest(sec.boolean("start", False), sec.boolean("end", False),
+                sec.string("coordinates", "all", choices=["all", "passive"]))
 
 
 def violation(rows: InequalityRows, x: np.ndarray) -> float:

@@ -270,12 +270,16 @@ class NLP:
         self.row["ga"] = slice(r, r + (N - 1) * 3 * nv)
         r += (N - 1) * 3 * nv
         rest = getattr(self.problem, "rest", None)
-        if rest is not None and rest.start:  # v_1 = 0
-            self.row["rest_start"] = slice(r, r + nv)
-            r += nv
-        if rest is not None and rest.end:  # v_N = 0
-            self.row["rest_end"] = slice(r, r + nv)
-            r += nv
+        # rest rows: the velocities of the coordinates in self.rest_v vanish at node 1 / N
+        self.rest_v = np.arange(nv) if rest is None or rest.coordinates == "all" \
+            else np.asarray(self.system.passive_v, dtype=int)
+        nr = len(self.rest_v)
+        if rest is not None and rest.start:
+            self.row["rest_start"] = slice(r, r + nr)
+            r += nr
+        if rest is not None and rest.end:
+            self.row["rest_end"] = slice(r, r + nr)
+            r += nr
         self.n_eq = r
 
     def constraints(self, x: np.ndarray) -> np.ndarray:
@@ -320,9 +324,9 @@ class NLP:
         c[self.row["servo"]] = (Y - self.y_des).ravel()
         c[self.row["ga"]] = self._ga_residual(z).ravel()
         if "rest_start" in self.row:
-            c[self.row["rest_start"]] = z["v"][0]
+            c[self.row["rest_start"]] = z["v"][0, self.rest_v]
         if "rest_end" in self.row:
-            c[self.row["rest_end"]] = z["v"][-1]
+            c[self.row["rest_end"]] = z["v"][-1, self.rest_v]
         if not jacobian:
             return c, None
         P = self.jac
@@ -410,7 +414,8 @@ class NLP:
             P.add("ga_q1", rq[:, :, None], c1("q")[:, None, :])
         for key, node in (("rest_start", 0), ("rest_end", N - 1)):
             if key in self.row:
-                entries.append((key, self.row[key].start + ar(nv), self.cols("v", nv)[node], 1.0))
+                entries.append((key, self.row[key].start + ar(len(self.rest_v)),
+                                self.cols("v", nv)[node, self.rest_v], 1.0))
         for name, rows, cols, val in entries:
             P.add(name, rows, cols)
             const[name] = np.full(rows.size, val)

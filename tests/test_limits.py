@@ -179,3 +179,18 @@ def test_effort_objective_solves_and_lowers_effort(task, free):
     eff = lambda res: float(np.sum(res.u[:-1] ** 2))  # noqa: E731
     assert eff(r) <= eff(free)
     assert r.residuals["max_servo_error"] <= 1e-9
+
+
+def test_rest_end_passive(task, free):
+    r = plan(_with(task, rest=Rest(start=True, end=True, coordinates="passive")))
+    assert r.converged
+    pv = task.problem.system.passive_v
+    assert np.abs(r.v[0, pv]).max() <= 1e-10 and np.abs(r.v[-1, pv]).max() <= 1e-10
+    assert np.abs(free.v[-1, pv]).max() > 1e-6
+    assert r.residuals["max_servo_error"] <= 1e-9
+
+
+def test_bad_rest(tmp_path):
+    p = _write_task(tmp_path, "rest: {start: yes-please}\n")
+    with pytest.raises(ConfigError, match="rest.start"):
+        load_task(p)
