@@ -69,6 +69,8 @@ def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
             "control_regularization": nlp.options.control_regularization,
             "consistent_start": nlp.options.consistent_start, "hessian": nlp.options.hessian,
             "max_abs_u": np.abs(z["u"]).max(axis=0).tolist(),
+            "zero_dynamics": (nlp.horizon_advice.as_dict()
+                              if getattr(nlp, "horizon_advice", None) is not None else None),
             "urdf": sys.urdf, "package_dirs": list(sys.package_dirs),
             "system_file": None if sys.source is None else str(sys.source),
             "output_frames": {o.name: o.frame for o in sys.outputs}, "plane": sys.plane,
@@ -115,6 +117,10 @@ def plan(problem: Problem | Task, options: TranscriptionOptions | None = None,
     t0 = time.perf_counter()
     nlp = build(problem, options)
     x0 = rigid_guess(nlp, problem.seed)
+    if getattr(nlp.system, "nlam", 0) == 0:  # pre/post-actuation long enough? (warns)
+        from .zero_dynamics import check_horizon
+
+        nlp.horizon_advice = check_horizon(nlp, x0)
     setup = time.perf_counter() - t0
     _log.info("NLP: %d variables, %d equality rows, %d inequality rows; setup %.3f s",
               nlp.n, nlp.n_eq, nlp.n_in, setup)

@@ -1,0 +1,188 @@
+"""Pre-/post-actuation helper: the linearized zero dynamics at the start and end.
+
+With the outputs held fixed (``y(q) = const``) the motion left to the machine is its
+*internal* (zero) dynamics. Linearized at a configuration ``q₀`` at rest, in the
+coordinates ``δq = N ξ`` with ``N`` an orthonormal basis of ``null(∂y/∂q)``, and
+projected on the unactuated directions ``B⊥`` (an orthonormal basis of ``null(Aᵀ)``,
+so that ``B⊥ A u = 0``)::
+
+    B⊥ M N ξ̈ + B⊥ D N ξ̇ + B⊥ K N ξ = 0,
+
+with ``M`` the mass matrix, ``D = ∂r/∂v`` (damping; Coriolis terms vanish at rest) and
+``K = ∂r/∂q`` (springs + gravity) from :meth:`System.dynamics_derivatives`. Its
+eigenvalues say how the non-causal parts of the bounded inverse decay: an eigenvalue
+``λ > 0`` (unstable) makes the inverse start ``~1/λ`` before the motion
+(pre-actuation), ``Re λ < 0`` (stable) makes it go on ``~1/|Re λ|`` after it
+(post-actuation). A non-minimum-phase machine has both (a saddle on the serial case,
+paper Fig. 4c).
+
+The suggested durations are ``n_time_constants`` (default 5, a residual of
+``e⁻⁵ ≈ 0.7 %``) of the slowest unstable mode at the start configuration (pre) and of
+the slowest stable mode at the end configuration (post).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from .errors import FFPlannerError
+
+_log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class ZeroDynamics:
+    """The linearized zero dynamics at one configuration.
+
+    Attributes:
+        eigenvalues: (2 n_z,) complex [1/s], sorted by real part.
+        mass, damping, stiffness: the projected (n_z, n_z) matrices.
+        marginal_tol: |Re λ| below this [1/s] counts as neither stable nor unstable.
+    """
+
+    eigenvalues: np.ndarray
+    mass: np.ndarray
+    damping: np.ndarray
+    stiffness: np.ndarray
+    marginal_tol: float = 1e-9
+
+    @property
+    def unstable(self) -> np.ndarray:
+        """Eigenvalues with ``Re λ > 0`` [1/s]."""
+        return self.eigenvalues[self.eigenvalues.real > self.marginal_tol]
+
+    @property
+    def stable(self) -> np.ndarray:
+        """Eigenvalues with ``Re λ < 0`` [1/s]."""
+        return self.eigenvalues[self.eigenvalues.real < -self.marginal_tol]
+
+    @property
+    def marginal(self) -> np.ndarray:
+        return self.eigenvalues[np.abs(self.eigenvalues.real) <= self.marginal_tol]
+
+    @property
+    def is_saddle(self) -> bool:
+        """At least one positive and one negative *real* eigenvalue."""
+        real = np.abs(self.eigenvalues.imag) <= 1e-9 * np.maximum(1.0, np.abs(self.eigenvalues))
+        ev = self.eigenvalues.real[real]
+        return bool(np.any(ev > self.marginal_tol) and np.any(ev < -self.marginal_tol))
+
+    @property
+    def minimum_phase(self) -> bool:
+        return len(self.unstable) == 0
+
+    def pre_time_constant(self) -> float:
+        """``1 / min Re λ⁺`` [s] (0 without unstable modes)."""
+        u = self.unstable
+        return 0.0 if len(u) == 0 else float(1.0 / np.min(u.real))
+
+    def post_time_constant(self) -> float:
+        """``1 / min |Re λ⁻|`` [s] (``inf`` with undamped modes, 0 without stable ones)."""
+        if len(self.marginal):
+            return math.inf
+        s = self.stable
+        return 0.0 if len(s) == 0 else float(1.0 / np.min(-s.real))
+
+
+def zero_dynamics(system, q: np.ndarray) -> ZeroDynamics:
+    """Linearize the zero dynamics of ``system`` at configuration ``q`` (at rest).
+
+    Args:
+        system: :class:`ffplanner.system.System`.
+        q: configuration (nq,).
+
+    Raises:
+        FFPlannerError: the held outputs and the actuators do not leave a square
+            internal dynamics (``nv − rank ∂y/∂q ≠ nv − rank A``).
+    """
+    nv = system.nv
+    zero = np.zeros(nv)
+    dq, dv, M = system.dynamics_derivatives(np.asarray(q, dtype=float), zero, zero)
+    _, Jy = system.output_and_jacobian(q)
+    N = sla.null_space(Jy) if Jy.shape[0] else np.eye(nv)
+    Bp = sla.null_space(system.A.T).T if system.nu else np.eye(nv)
+    if N.shape[1] != Bp.shape[0]:
+        raise FFPlannerError(
+            f"the zero dynamics is not square: holding the outputs leaves {N.shape[1]} "
+            f"free coordinate(s) but there are {Bp.shape[0]} unactuated direction(s) "
+            "(the helper needs as many independent outputs as actuators)")
+    Mz, Dz, Kz = Bp @ M @ N, Bp @ dv @ N, Bp @ dq @ N
+    nz = Mz.shape[0]
+    if nz == 0:
+        return ZeroDynamics(np.zeros(0, dtype=complex), Mz, Dz, Kz)
+    comp = np.block([[np.zeros((nz, nz)), np.eye(nz)],
+                     [-np.linalg.solve(Mz, Kz), -np.linalg.solve(Mz, Dz)]])
+    ev = np.linalg.eigvals(comp).astype(complex)
+    scale = max(1.0, float(np.max(np.abs(ev), initial=0.0)))
+    return ZeroDynamics(ev[np.argsort(ev.real)], Mz, Dz, Kz, marginal_tol=1e-9 * scale)
+
+
+@dataclass(frozen=True)
+class HorizonAdvice:
+    """Suggested pre-/post-actuation durations from the zero dynamics.
+
+    Attributes:
+        start, end: zero dynamics at the first and last configuration.
+        pre, post: suggested durations [s] (``n_time_constants`` time constants).
+        n_time_constants: the multiple used.
+    """
+
+    start: ZeroDynamics
+    end: ZeroDynamics
+    pre: float
+    post: float
+    n_time_constants: float
+
+    def as_dict(self) -> dict:
+        def ev(z: ZeroDynamics) -> list[list[float]]:
+            return [[float(e.real), float(e.imag)] for e in z.eigenvalues]
+        return {"eigenvalues_start": ev(self.start), "eigenvalues_end": ev(self.end),
+                "suggested_pre": self.pre, "suggested_post": self.post,
+                "n_time_constants": self.n_time_constants}
+
+
+def suggest_horizon(system, q_start: np.ndarray, q_end: np.ndarray,
+                    n_time_constants: float = 5.0) -> HorizonAdvice:
+    """Pre/post-actuation durations [s] from the zero dynamics at ``q_start``/``q_end``."""
+    zs, ze = zero_dynamics(system, q_start), zero_dynamics(system, q_end)
+    return HorizonAdvice(zs, ze, n_time_constants * zs.pre_time_constant(),
+                         n_time_constants * ze.post_time_constant(), n_time_constants)
+
+
+def check_horizon(nlp, x0: np.ndarray, n_time_constants: float = 5.0,
+                  warn_below: float = 0.6) -> HorizonAdvice | None:
+    """Log a warning when the task's pre/post-actuation is shorter than ``warn_below``
+    times the suggestion (default: 3 time constants, a residual of ``e⁻³ ≈ 5 %``).
+
+    Args:
+        nlp: the transcription (its horizon and system).
+        x0: the initial iterate (the rigid guess gives the start/end configurations).
+
+    Returns:
+        the advice, or ``None`` when the zero dynamics is not defined for the system.
+    """
+    z = nlp.split(x0)
+    try:
+        adv = suggest_horizon(nlp.system, z["q"][0], z["q"][-1], n_time_constants)
+    except (FFPlannerError, np.linalg.LinAlgError, ValueError) as exc:
+        _log.debug("no zero-dynamics advice: %s", exc)
+        return None
+    hz = nlp.horizon
+    for phase, chosen, want, zd in (("pre", hz.pre, adv.pre, adv.start),
+                                    ("post", hz.post, adv.post, adv.end)):
+        if chosen < warn_below * want:
+            _log.warning(
+                "%s-actuation of %.3g s is short: the zero dynamics at the %s has "
+                "eigenvalues %s 1/s; %g time constants give %.3g s (the neglected part "
+                "decays only to ~%.1f %%)", phase, chosen, "start" if phase == "pre" else "end",
+                np.array2string(zd.eigenvalues, precision=3), n_time_constants, want,
+                100 * math.exp(-chosen / (want / n_time_constants)) if math.isfinite(want) else 100.0)
+    _log.info("zero dynamics: start %s, end %s 1/s; suggested pre %.3g s, post %.3g s",
+              np.array2string(adv.start.eigenvalues, precision=3),
+              np.array2string(adv.end.eigenvalues, precision=3), adv.pre, adv.post)
+    return adv
