@@ -14,6 +14,10 @@ instead: the index-1 KKT system with CRBA/RNEA and Baumgarte stabilization, see
 ``B v = 0`` (the transcription imposes ``Φ = 0`` only at the nodes), and the replay
 reports the closure drift.
 
+Configurations on Lie groups (continuous joints, free flyers: ``nq ≠ nv``) are
+integrated in local coordinates: on each interval ``q = q_k ⊕ δ`` with
+``δ̇ = (∂(q_k ⊕ δ)/∂δ)⁻¹ v`` (Pinocchio's ``integrate``/``dIntegrate``).
+
 ``u(t)`` is interpolated **piecewise linearly** between the nodes: the
 generalized-α transcription enforces the equations of motion at the nodes only, with
 ``u_k`` paired with ``qdd_k`` at ``t_k``, so the linear interpolant is the
@@ -260,17 +264,16 @@ def replay(result: Result, system: System, options: ReplayOptions | None = None,
         FFPlannerError: the integrator fails (e.g. the state blows up).
     """
     options = options or ReplayOptions()
-    if not system.is_euclidean:
-        raise FFPlannerError("replay supports Euclidean configuration spaces (nq == nv) only; "
-                             f"this system has nq = {system.nq}, nv = {system.nv}")
     if options.samples_per_interval > 1 and reference is None:
         raise ConfigError("sampling between nodes needs the task's reference y_d(t)",
                           field="samples_per_interval", expected="1, or pass the task")
     if check:
         check_consistency(system, result)
     wall0 = time.perf_counter()
-    data = system.model.createData()
-    nq, nu = system.nq, system.nu
+    model = system.model
+    data = model.createData()
+    nv, nu = system.nv, system.nu
+    euclid = system.is_euclidean
     closed = system.nlam > 0
     kp = _gains(options.kp, nu, "kp")
     kd = _gains(options.kd, nu, "kd")
@@ -280,49 +283,60 @@ def replay(result: Result, system: System, options: ReplayOptions | None = None,
     ff = 1.0 if options.feedforward else 0.0
     N = len(tk)
     m = options.samples_per_interval
-    v0 = V[0].copy()
+
+    def to_q(qs, d):
+        return qs + d if euclid else pin.integrate(model, qs, d)
+
+    def control(k, s, q, v):
+        u = ff * (U[k] + s * (U[k + 1] - U[k]))
+        if feedback:
+            qr, vr = _planned_state(model, euclid, Q, V, QDD, k, s, tk[k + 1] - tk[k])
+            dq = (qr - q) if euclid else pin.difference(model, q, qr)
+            u = u + kp * dq[act] + kd * (vr[act] - v[act])
+        return u
+
+    v_cur = V[0].copy()
     initial_bv = 0.0
     if closed:  # the transcription enforces Φ = 0 at the nodes, not B v = 0: project v_1
         B = system.closure(Q[0])[1]
-        initial_bv = float(np.abs(B @ v0).max())
-        v0 = v0 - np.linalg.pinv(B) @ (B @ v0)
-    ts = [np.array([tk[0]])]
-    zs = [np.concatenate([Q[0], v0])[:, None]]
-    z = zs[0][:, 0].copy()
+        initial_bv = float(np.abs(B @ v_cur).max())
+        v_cur = v_cur - np.linalg.pinv(B) @ (B @ v_cur)
+    q_cur = Q[0].copy()
+    ts, qs, vs = [np.array([tk[0]])], [q_cur[None, :]], [v_cur[None, :]]
     nfev = 0
-
+    # per interval, the state is (δ, v) with q = q_start ⊕ δ: Euclidean for any joints
     for k in range(N - 1):
         t0, t1 = float(tk[k]), float(tk[k + 1])
         h = t1 - t0
-        u0, du = U[k], U[k + 1] - U[k]
+        q_s = q_cur
 
-        def rhs(t, zz, k=k, t0=t0, h=h, u0=u0, du=du):
-            q, v = zz[:nq], zz[nq:]
-            s = (t - t0) / h
-            u = ff * (u0 + s * du)
-            if feedback:
-                qr, vr = _planned_state(Q, V, QDD, k, s, h)
-                u = u + kp * (qr[act] - q[act]) + kd * (vr[act] - v[act])
+        def rhs(t, zz, k=k, t0=t0, h=h, q_s=q_s):
+            d, v = zz[:nv], zz[nv:]
+            q = to_q(q_s, d)
+            u = control(k, (t - t0) / h, q, v)
             if closed:
                 qdd = constrained_dynamics(system, data, q, v, u, options.baumgarte)[0]
             else:
                 qdd = forward_dynamics(system, data, q, v, u)
-            return np.concatenate([v, qdd])
+            dd = v if euclid else np.linalg.solve(
+                pin.dIntegrate(model, q_s, d, pin.ArgumentPosition.ARG1), v)
+            return np.concatenate([dd, qdd])
 
         t_eval = np.linspace(t0, t1, m + 1)[1:]
         t_eval[-1] = t1
-        sol = solve_ivp(rhs, (t0, t1), z, method=options.method, rtol=options.rtol,
-                        atol=options.atol, t_eval=t_eval)
+        sol = solve_ivp(rhs, (t0, t1), np.concatenate([np.zeros(nv), v_cur]),
+                        method=options.method, rtol=options.rtol, atol=options.atol,
+                        t_eval=t_eval)
         nfev += int(sol.nfev)
         if sol.status != 0 or not np.all(np.isfinite(sol.y)):
             raise FFPlannerError(f"replay: the integrator failed in [{t0:.4f}, {t1:.4f}] s "
                                  f"({sol.message})")
         ts.append(sol.t)
-        zs.append(sol.y)
-        z = sol.y[:, -1].copy()
+        qs.append(np.array([to_q(q_s, d) for d in sol.y[:nv].T]))
+        vs.append(sol.y[nv:].T)
+        q_cur, v_cur = qs[-1][-1].copy(), vs[-1][-1].copy()
     t = np.concatenate(ts)
-    Z = np.concatenate(zs, axis=1).T
-    q, v = Z[:, :nq], Z[:, nq:]
+    q, v = np.concatenate(qs), np.concatenate(vs)
     y = np.array([system.output(qq) for qq in q])
     if reference is not None:
         y_des = reference(t)[0]
@@ -332,12 +346,7 @@ def replay(result: Result, system: System, options: ReplayOptions | None = None,
     uu = np.empty((len(t), nu))
     kk = np.clip(np.searchsorted(tk, t, side="right") - 1, 0, N - 2)
     for i, (ti, k) in enumerate(zip(t, kk, strict=True)):
-        s = (ti - tk[k]) / (tk[k + 1] - tk[k])
-        u = ff * (U[k] + s * (U[k + 1] - U[k]))
-        if feedback:
-            qr, vr = _planned_state(Q, V, QDD, k, s, tk[k + 1] - tk[k])
-            u = u + kp * (qr[act] - q[i, act]) + kd * (vr[act] - v[i, act])
-        uu[i] = u
+        uu[i] = control(k, (ti - tk[k]) / (tk[k + 1] - tk[k]), q[i], v[i])
     labels = system.output_labels()
     groups = {o.name: list(range(system.output_slice(o.name).start,
                                  system.output_slice(o.name).stop)) for o in system.outputs}
@@ -354,8 +363,10 @@ def replay(result: Result, system: System, options: ReplayOptions | None = None,
         stats["outputs"][name] = {"max": float(e.max()), "rms": float(np.sqrt(np.mean(e**2))),
                                   "t_max": float(t[int(np.argmax(e))])}
     node_idx = np.arange(0, len(t), m)
+    dq_nodes = [(a - b) if euclid else pin.difference(model, b, a)
+                for a, b in zip(q[node_idx], Q, strict=True)]
     stats["max_state_deviation_at_nodes"] = {
-        "q": float(np.abs(q[node_idx] - Q).max()), "v": float(np.abs(v[node_idx] - V).max())}
+        "q": float(np.abs(dq_nodes).max()), "v": float(np.abs(v[node_idx] - V).max())}
     if closed:
         stats["max_closure_violation"] = float(max(np.abs(system.closure(qq)[0]).max()
                                                    for qq in q))
@@ -370,11 +381,16 @@ def replay(result: Result, system: System, options: ReplayOptions | None = None,
     return out
 
 
-def _planned_state(Q, V, QDD, k, s, h):
-    """Planned ``(q, v)`` inside interval ``k`` at fraction ``s`` (cubic Hermite)."""
+def _planned_state(model, euclid, Q, V, QDD, k, s, h):
+    """Planned ``(q, v)`` inside interval ``k`` at fraction ``s`` (cubic Hermite; on a
+    Lie group in the tangent space at ``q_k``)."""
     s2, s3 = s * s, s * s * s
     h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
-    q = h00 * Q[k] + h10 * h * V[k] + h01 * Q[k + 1] + h11 * h * V[k + 1]
+    if euclid:
+        q = h00 * Q[k] + h10 * h * V[k] + h01 * Q[k + 1] + h11 * h * V[k + 1]
+    else:
+        d = h10 * h * V[k] + h01 * pin.difference(model, Q[k], Q[k + 1]) + h11 * h * V[k + 1]
+        q = pin.integrate(model, Q[k], d)
     v = h00 * V[k] + h10 * h * QDD[k] + h01 * V[k + 1] + h11 * h * QDD[k + 1]
     return q, v
 

@@ -184,3 +184,25 @@ def test_closed_loop_replay_keeps_the_loop_closed():
     ff_pd = replay(res, sys, ReplayOptions(kp=5.0, kd=0.5))
     pd = replay(res, sys, ReplayOptions(kp=5.0, kd=0.5, feedforward=False))
     assert pd.max_deviation("point") > 20 * ff_pd.max_deviation("point")
+
+
+def test_lie_group_replay_matches_the_euclidean_one(tmp_path):
+    """joint1 as a URDF 'continuous' joint (nq = 5, nv = 4): same machine, same replay."""
+    import shutil
+
+    for name in ("robot.urdf", "system.yaml", "task.yaml"):
+        shutil.copy(TASK.parent / name, tmp_path / name)
+    urdf = tmp_path / "robot.urdf"
+    text = urdf.read_text()
+    assert '<joint name="joint1" type="revolute">' in text
+    urdf.write_text(text.replace('<joint name="joint1" type="revolute">',
+                                 '<joint name="joint1" type="continuous">'))
+    flat, lie = load_task(TASK).override(nodes=40), load_task(tmp_path / "task.yaml").override(nodes=40)
+    assert lie.problem.system.nq == 5 and lie.problem.system.nv == 4
+    r_flat, r_lie = plan(flat), plan(lie)
+    assert r_flat.converged and r_lie.converged
+    for opts in (ReplayOptions(), ReplayOptions(kp=100.0, kd=20.0)):
+        a = replay(r_flat, flat.problem.system, opts)
+        b = replay(r_lie, lie.problem.system, opts)
+        assert b.max_deviation("tip") == pytest.approx(a.max_deviation("tip"), rel=1e-6)
+        assert np.allclose(a.y, b.y, atol=1e-9)
