@@ -157,3 +157,12 @@ def test_cli_sweep_with_replay(tmp_path, capsys):
     assert 1e-4 < float(rows[0]["replay_max.tip"]) < 0.05
     assert not (out / "cases").exists()
     assert "1 cases, 0 failed" in capsys.readouterr().out
+
+
+def test_worker_processes_send_results_back():
+    """The default LocalCluster uses worker processes: rows and results cross by pickle."""
+    sw = sweep(TASK, {"nodes": [30]}, workers=1, processes=True)
+    assert len(sw.rows) == 1 and sw.rows[0]["converged"]
+    res = sw.results[0]
+    assert res.q.shape == (30, 4) and res.meta["overrides"] == {"nodes": 30}
+    assert res.objective == pytest.approx(sw.rows[0]["objective"])
