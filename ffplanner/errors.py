@@ -87,6 +87,21 @@ class UnreachablePathError(FFPlannerError):
             "move the path into the workspace or change the initial-guess seed")
 
 
+class AssemblyError(FFPlannerError):
+    """A loop closure cannot be assembled, or is redundant, at the initial guess.
+
+    Attributes: closure (name), node (0-based), time [s], residual [m] (None when redundant).
+    """
+
+    def __init__(self, message: str, closure: str, node: int = 0, time: float = 0.0,
+                 residual: float | None = None) -> None:
+        self.closure = closure
+        self.node = node
+        self.time = time
+        self.residual = residual
+        super().__init__(message)
+
+
 class SolverError(FFPlannerError):
     """The SQP did not converge. ``result`` holds the last iterate and its diagnostics."""
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from .errors import UnreachablePathError
+from .errors import AssemblyError, UnreachablePathError
 
 
 def _stacked(system, q: np.ndarray, y_target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -64,6 +64,30 @@ def _closure_drift(system, q: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.concatenate(out)
 
 
+def _closure_of_row(system, row: int) -> str:
+    for c in system.closures:
+        if row < c.size:
+            return c.name
+        row -= c.size
+    return "joint constraints"
+
+
+def check_closures(system, q: np.ndarray) -> None:
+    """Raise :class:`AssemblyError` naming the first redundant closure (rank of ``B``)."""
+    if not system.nlam or not system.closures or not hasattr(system, "data"):
+        return
+    B = system.closure(q)[1]
+    start, rank = 0, 0
+    for c in system.closures:
+        r = np.linalg.matrix_rank(B[:start + c.size], tol=1e-9)
+        if r < rank + c.size:
+            raise AssemblyError(
+                f"loop closure '{c.name}' is redundant at the initial guess: its {c.size} rows add "
+                f"only {r - rank} to the rank of the constraint Jacobian B; remove it or constrain "
+                "fewer directions (a planar loop needs 'planar_point', not 'point')", c.name)
+        rank, start = r, start + c.size
+
+
 def guess_columns(system) -> np.ndarray:
     """Tangent coordinates the rigid guess solves for: the actuated ones, plus — on
     closed loops — the passive joints without a spring (they must move to keep the loop
@@ -83,6 +107,8 @@ def rigid_guess(nlp, seed: dict[str, float] | None = None) -> np.ndarray:
         UnreachablePathError: naming the output, node and time where IK fails.
     """
     system = nlp.system
+    if hasattr(system, "initial_guess"):  # e.g. the absolute-coordinate formulation
+        return system.initial_guess(nlp, seed)
     model = system.model
     N = nlp.N
     q = system.q_rest.copy()
@@ -102,8 +128,14 @@ def rigid_guess(nlp, seed: dict[str, float] | None = None) -> np.ndarray:
         q, err = _solve_ik(system, q, nlp.y_des[k], cols)
         if np.max(np.abs(err)) > 1e-8:
             worst = int(np.argmax(np.abs(err)))
-            labels = system.output_labels() + [f"closure {c.name}" for c in system.closures
-                                               for _ in range(c.size)]
+            if worst >= system.ny:  # a closure row
+                name = _closure_of_row(system, worst - system.ny)
+                res = float(np.max(np.abs(err[system.ny:])))
+                raise AssemblyError(
+                    f"loop closure '{name}' cannot be assembled at node {k} (t = {nlp.t[k]:.4f} s): "
+                    f"the rigid guess leaves a closure residual of {res:.3e} m; check the closure's "
+                    "frames and the initial-guess seed", name, k, float(nlp.t[k]), res)
+            labels = system.output_labels()
             raise UnreachablePathError(labels[worst].split(".")[0], k, float(nlp.t[k]),
                                        float(np.max(np.abs(err))))
         Q[k] = q
@@ -112,6 +144,7 @@ def rigid_guess(nlp, seed: dict[str, float] | None = None) -> np.ndarray:
         V[k, cols] = pinv @ np.concatenate([nlp.yd_des[k], zeros_m])
         drift = np.concatenate([system.frame_velocity_drift(q, V[k]), _closure_drift(system, q, V[k])])
         QDD[k, cols] = pinv @ (np.concatenate([nlp.ydd_des[k], zeros_m]) - drift)
+    check_closures(system, Q[0])
     A = nlp.options.scheme.pseudo_accelerations(QDD)
     U = np.empty((N, system.nu))
     lam = np.zeros((N, m))

@@ -47,6 +47,8 @@ class SQPOptions:
         line_search: Armijo backtracking on the ℓ1 merit (off: full steps).
         armijo: sufficient-decrease constant; backtrack: step reduction factor;
         min_step: smallest step length tried before failing.
+        second_order_correction: when the full step is rejected, try it once more with a
+            second-order correction before backtracking (cures the Maratos effect).
         qp_backend: ``"auto"`` (KKT solve without inequality rows, ``"nullspace"`` with
             them: KKT solve + dense reduced QP, :mod:`ffplanner.qp_bounds`),
             ``"proxsuite"`` (sparse ProxSuite) or ``"kkt"`` (see :mod:`ffplanner.qp`).
@@ -64,6 +66,7 @@ class SQPOptions:
     backtrack: float = 0.5
     min_step: float = 1e-8
     qp_backend: str = "auto"
+    second_order_correction: bool = False
 
     def __post_init__(self) -> None:
         if isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, int) \
@@ -227,6 +230,26 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
             if not opts.line_search or phi <= phi0 + opts.armijo * alpha * min(dphi, 0.0) \
                     or abs(phi - phi0) <= 1e-14 * max(1.0, abs(phi0)):
                 break
+            # at the feasibility tolerance the ℓ1 term is rounding noise summed over all
+            # rows: judge the step by the objective alone there
+            if float(np.max(np.abs(c_new), initial=0.0)) <= opts.tol_constraint and \
+                    f_new <= f + opts.armijo * alpha * min(float(g @ d), 0.0) \
+                    + 1e-14 * max(1.0, abs(f)):
+                break
+            if alpha == 1.0 and opts.second_order_correction:
+                # second-order correction (Nocedal & Wright §18.3): the full step is
+                # rejected by the curvature of c (Maratos effect); project it back with
+                # min-norm δ, ∇c δ = −c(x + d), and try x + d + δ
+                soc = qp.solve(H, np.zeros(n), Jc, -c_new, C, lo - C @ x if n_in else None,
+                               up - C @ x if n_in else None, eps_abs=opts.qp_eps_abs)
+                if soc.status == "solved":
+                    x_soc = nlp.retract(x, d + soc.d, 1.0)
+                    f_soc = nlp.objective(x_soc)
+                    c_soc, Jc_soc = nlp.constraints_and_jacobian(x_soc)
+                    phi_soc = f_soc + rho * float(np.sum(np.abs(c_soc)))
+                    if phi_soc <= phi0 + opts.armijo * min(dphi, 0.0):
+                        x_new, f_new, c_new, Jc_new = x_soc, f_soc, c_soc, Jc_soc
+                        break
             alpha *= opts.backtrack
             if alpha < opts.min_step:
                 break

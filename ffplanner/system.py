@@ -31,18 +31,29 @@ _PLANES = {"xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}
 
 @dataclass(frozen=True)
 class Output:
-    """A named output: components ``x``/``y``/``z`` of a frame's origin in the world.
+    """A named output of a frame: components ``x``/``y``/``z`` of its origin in the world
+    (``kind="position"``, [m]) or of its orientation error ``log3(R_refᵀ R)``
+    (``kind="orientation"``, rotation vector [rad] in the reference frame ``R_ref``).
 
     Attributes:
         name: output name used by the task's paths.
         frame: Pinocchio frame name; frame_id its index.
         components: axes selected, e.g. ``("x", "y")``.
+        kind: ``"position"`` or ``"orientation"``.
+        reference: ``R_ref`` row-major (9 numbers) for orientation outputs.
     """
 
     name: str
     frame: str
     frame_id: int
     components: tuple[str, ...]
+    kind: str = "position"
+    reference: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+
+    @property
+    def reference_matrix(self) -> np.ndarray:
+        """``R_ref`` (3, 3) of an orientation output (row-major ``reference``)."""
+        return np.asarray(self.reference, dtype=float).reshape(3, 3)
 
     @property
     def size(self) -> int:
@@ -309,55 +320,102 @@ class System:
         pin.forwardKinematics(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
 
+    def _out_value(self, o: Output) -> np.ndarray:
+        """One output's value from ``data.oMf`` (kinematics done)."""
+        M = self.data.oMf[o.frame_id]
+        if o.kind == "position":
+            return M.translation[o.rows]
+        return pin.log3(o.reference_matrix.T @ M.rotation)[o.rows]
+
+    def _out_jacobian(self, o: Output) -> np.ndarray:
+        """One output's Jacobian (joint Jacobians and frame placements computed).
+
+        Orientation: ``y = log3(R_refᵀ R)``, ``∂y/∂q = Jlog3(R_refᵀ R) J_ω,local``.
+        """
+        if o.kind == "position":
+            return pin.getFrameJacobian(self.model, self.data, o.frame_id,
+                                        pin.LOCAL_WORLD_ALIGNED)[o.rows]
+        E = o.reference_matrix.T @ self.data.oMf[o.frame_id].rotation
+        Jl = pin.getFrameJacobian(self.model, self.data, o.frame_id, pin.LOCAL)[3:]
+        return (pin.Jlog3(E) @ Jl)[o.rows]
+
     def output(self, q: np.ndarray) -> np.ndarray:
-        """Output vector ``y(q)`` [m], shape (ny,)."""
+        """Output vector ``y(q)`` [m for positions, rad for orientations], shape (ny,)."""
         self._kinematics(q)
-        return np.concatenate([self.data.oMf[o.frame_id].translation[o.rows] for o in self.outputs]) \
+        return np.concatenate([self._out_value(o) for o in self.outputs]) \
             if self.outputs else np.zeros(0)
 
     def output_jacobian(self, q: np.ndarray) -> np.ndarray:
         """``∂y/∂q`` in tangent coordinates, shape (ny, nv)."""
-        pin.computeJointJacobians(self.model, self.data, q)
-        pin.updateFramePlacements(self.model, self.data)
-        rows = [pin.getFrameJacobian(self.model, self.data, o.frame_id,
-                                     pin.LOCAL_WORLD_ALIGNED)[o.rows] for o in self.outputs]
-        return np.vstack(rows) if rows else np.zeros((0, self.nv))
+        return self.output_and_jacobian(q)[1]
 
     def output_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``y(q)`` and ``∂y/∂q`` from one kinematics pass."""
+        """``y(q)`` and ``∂y/∂q`` (ny, nv) from one kinematics pass."""
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
-        y = np.concatenate([self.data.oMf[o.frame_id].translation[o.rows] for o in self.outputs])
-        J = np.vstack([pin.getFrameJacobian(self.model, self.data, o.frame_id,
-                                            pin.LOCAL_WORLD_ALIGNED)[o.rows] for o in self.outputs])
+        if not self.outputs:
+            return np.zeros(0), np.zeros((0, self.nv))
+        y = np.concatenate([self._out_value(o) for o in self.outputs])
+        J = np.vstack([self._out_jacobian(o) for o in self.outputs])
         return y, J
 
-    def output_hessian(self, q: np.ndarray, w: np.ndarray) -> np.ndarray:
-        """``Σ_i w_i ∂²y_i/∂q²`` from Pinocchio's kinematic Hessians, shape (nv, nv)."""
+    def output_hessian(self, q: np.ndarray, w: np.ndarray, step: float = 1e-6) -> np.ndarray:
+        """``Σ_i w_i ∂²y_i/∂q²``, shape (nv, nv): position rows from Pinocchio's kinematic
+        Hessians; orientation rows by central differences of their analytic Jacobian
+        along each tangent direction (``pin.integrate``)."""
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
         pin.computeJointKinematicHessians(self.model, self.data, q)
         H = np.zeros((self.nv, self.nv))
         i = 0
+        w_rot = np.zeros(self.ny)
         for o in self.outputs:
+            if o.kind != "position":
+                w_rot[i:i + o.size] = w[i:i + o.size]
+                i += o.size
+                continue
             Hk = pin.getFrameKinematicHessian(self.model, self.data, o.frame_id,
                                               pin.LOCAL_WORLD_ALIGNED)
             Hk = Hk.ravel(order="C").reshape((6, self.nv, self.nv), order="F")
             for r in o.rows:
                 H += w[i] * Hk[r]
                 i += 1
+        if np.any(w_rot):
+            for j in range(self.nv):
+                e = np.zeros(self.nv)
+                e[j] = step
+                Jp = self.output_and_jacobian(pin.integrate(self.model, q, e))[1]
+                Jm = self.output_and_jacobian(pin.integrate(self.model, q, -e))[1]
+                H[:, j] += w_rot @ (Jp - Jm) / (2 * step)
         return 0.5 * (H + H.T)
 
-    def frame_velocity_drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """``J̇ v`` for the outputs (classical acceleration at qdd = 0) [m/s²], shape (ny,)."""
+    def frame_velocity_drift(self, q: np.ndarray, v: np.ndarray, step: float = 1e-6) -> np.ndarray:
+        """``J̇ v`` for the outputs (acceleration of ``y`` at ``qdd = 0``), shape (ny,)
+        [m/s² or rad/s²]. Orientation rows: ``d/dt(Jlog3) ω + Jlog3 ω̇``, the first
+        term by a central difference along ``v``."""
         pin.forwardKinematics(self.model, self.data, q, v, np.zeros(self.nv))
         pin.updateFramePlacements(self.model, self.data)
         out = []
+        rot = []
         for o in self.outputs:
-            acc = pin.getFrameClassicalAcceleration(self.model, self.data, o.frame_id,
-                                                    pin.LOCAL_WORLD_ALIGNED)
-            out.append(acc.linear[o.rows])
-        return np.concatenate(out)
+            if o.kind == "position":
+                acc = pin.getFrameClassicalAcceleration(self.model, self.data, o.frame_id,
+                                                        pin.LOCAL_WORLD_ALIGNED)
+                out.append(acc.linear[o.rows])
+            else:
+                E = o.reference_matrix.T @ self.data.oMf[o.frame_id].rotation
+                om = pin.getFrameVelocity(self.model, self.data, o.frame_id, pin.LOCAL).angular
+                al = pin.getFrameAcceleration(self.model, self.data, o.frame_id, pin.LOCAL).angular
+                out.append((pin.Jlog3(E) @ al)[o.rows])
+                rot.append((len(out) - 1, o, om.copy()))
+        for idx, o, om in rot:
+            jl = []
+            for sgn in (1.0, -1.0):
+                qs = pin.integrate(self.model, q, sgn * step * v)
+                self._kinematics(qs)
+                jl.append(pin.Jlog3(o.reference_matrix.T @ self.data.oMf[o.frame_id].rotation))
+            out[idx] = out[idx] + (((jl[0] - jl[1]) / (2 * step)) @ om)[o.rows]
+        return np.concatenate(out) if out else np.zeros(0)
 
     def with_actuated(self, joints: list[str]) -> System:
         """A copy where ``joints`` (passive here) are actuated too; their springs stay."""
@@ -380,11 +438,19 @@ class System:
         """Load ``system.yaml`` (and the URDF it names, relative to the file)."""
         path = Path(path)
         sec = Section(load_yaml(path), path)
-        sec.check_keys(["name", "urdf", "gravity", "plane", "actuated", "passive", "outputs",
-                        "package_dirs", "closures"])
-        urdf_rel = sec.string("urdf")
-        urdf = (path.parent / urdf_rel).resolve()
+        sec.check_keys(["name", "urdf", "robot", "gravity", "plane", "actuated", "passive",
+                        "outputs", "package_dirs", "closures"])
         package_dirs = [str((path.parent / p).resolve()) for p in sec.strings("package_dirs", [])]
+        if "robot" in sec:  # a robot by name from example-robot-data (ffplanner.robots)
+            if "urdf" in sec:
+                raise sec.error("robot", "give either 'robot' or 'urdf', not both")
+            from . import robots
+
+            urdf = robots.urdf_path(sec.string("robot"), file=path, field="robot")
+            package_dirs += robots.package_dirs()
+        else:
+            urdf_rel = sec.string("urdf")
+            urdf = (path.parent / urdf_rel).resolve()
         try:
             model = _build_model(urdf, package_dirs)
         except ModelError as exc:
@@ -416,7 +482,7 @@ class System:
             raise osec.error(None, "no outputs defined", expected="at least one named output")
         for oname in osec.keys():
             o = osec.section(oname)
-            o.check_keys(["frame", "components"])
+            o.check_keys(["frame", "components", "kind", "reference_rpy"])
             frame = o.string("frame")
             if not model.existFrame(frame):
                 raise UnknownNameError("frame", frame, frames, file=path, field=o.field("frame"))
@@ -424,7 +490,14 @@ class System:
             if not comps or len(set(comps)) != len(comps) or any(c not in _AXES for c in comps):
                 raise o.error("components", f"got {comps!r}",
                               expected="distinct axes among x, y, z")
-            outputs.append(Output(oname, frame, model.getFrameId(frame), tuple(comps)))
+            kind = o.string("kind", "position", choices=["position", "orientation"])
+            ref = np.eye(3)
+            if "reference_rpy" in o:
+                if kind != "orientation":
+                    raise o.error("reference_rpy", "only orientation outputs have a reference")
+                ref = pin.rpy.rpyToMatrix(*o.vector("reference_rpy", size=3))
+            outputs.append(Output(oname, frame, model.getFrameId(frame), tuple(comps), kind,
+                                  tuple(float(x) for x in ref.ravel())))
         closures = _parse_closures(sec, model, plane, path)
         return cls(model, actuated, passive, outputs, gravity=gravity, plane=plane,
                    name=sec.string("name", path.parent.name), source=path, urdf=str(urdf),
