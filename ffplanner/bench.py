@@ -550,6 +550,15 @@ def _ms(x: float) -> str:
     return f"{x * 1e3:.1f}" if x < 10 else f"{x * 1e3:.0f}"
 
 
+def _share(row: dict[str, Any], key: str) -> str:
+    """Share of the solve time spent in ``key`` (QP or evaluations), last sample."""
+    val = row.get("extra", {}).get(key)
+    samples = row.get("samples_solve_s") or [row["solve_s"]]
+    if val is None or not samples[-1] > 0:
+        return "–"
+    return f"{100 * val / samples[-1]:.0f} %"
+
+
 def markdown(rep: dict[str, Any]) -> str:
     """Markdown tables of a report (the README's performance table)."""
     out: list[str] = []
@@ -572,11 +581,13 @@ def markdown(rep: dict[str, Any]) -> str:
         out.append("")
     if "horizon" in rep:
         hz = rep["horizon"]
-        out += ["| N | iterations | J | solve [ms] | per iteration [ms] | setup [ms] | "
-                "total [ms] | peak memory [MB] |", "|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        out += ["| N | iterations | J | solve [ms] | per iteration [ms] | of which QP | "
+                "of which evaluations | setup [ms] | total [ms] | peak memory [MB] |",
+                "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for r in hz["rows"]:
             out.append(f"| {r['nodes']} | {r['iterations']} | {r['objective']:.6f} | "
                        f"{_ms(r['solve_s'])} | {r['per_iteration_s'] * 1e3:.2f} | "
+                       f"{_share(r, 'qp_s')} | {_share(r, 'eval_s')} | "
                        f"{_ms(r['setup_s'])} | {_ms(r['total_s'])} | {r['peak_memory_mb']:.1f} |")
         out += ["", f"Fitted exponents over N ≥ {hz['fit_from']}: time per iteration "
                 f"{hz['exponent_per_iteration']:.3f}, solve {hz['exponent_solve']:.3f}, "
@@ -584,11 +595,13 @@ def markdown(rep: dict[str, Any]) -> str:
     if "dof" in rep:
         dof = rep["dof"]
         out += ["| segments n | DOF | iterations | J | solve [ms] | per iteration [ms] | "
-                "setup [ms] |", "|---:|---:|---:|---:|---:|---:|---:|"]
+                "of which QP | of which evaluations | setup [ms] |",
+                "|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for r in dof["rows"]:
             out.append(f"| {r['segments']} | {r['dof']} | {r['iterations']} | "
                        f"{r['objective']:.4e} | {_ms(r['solve_s'])} | "
-                       f"{r['per_iteration_s'] * 1e3:.2f} | {_ms(r['setup_s'])} |")
+                       f"{r['per_iteration_s'] * 1e3:.2f} | {_share(r, 'qp_s')} | "
+                       f"{_share(r, 'eval_s')} | {_ms(r['setup_s'])} |")
         out += ["", f"Flexible link at N = {dof['nodes']}: fitted exponent of the time per "
                 f"iteration in the DOF: {dof['exponent_per_iteration']:.2f}.", ""]
     return "\n".join(out)
