@@ -194,6 +194,7 @@ class AbsoluteSystem:
         th0 = math.atan2(R[1, 0], R[0, 0])
         kind = jm.shortname()
         s = j - 1  # joint coordinate index
+        self._jinfo = getattr(self, "_jinfo", {})
         if kind in ("JointModelRZ",):
             axis, rev = None, True
         elif kind == "JointModelRevoluteUnaligned" and abs(abs(jm.axis[2]) - 1) < 1e-12:
@@ -216,6 +217,7 @@ class AbsoluteSystem:
         e.add_rot(self._theta(P), 0.0, -np.asarray(Mj.translation[:2]))
         if not rev:
             e.add_rot(self._theta(P), th0, -axis, s)
+        self._jinfo[j] = (P, th0, rev)
         self._cons.append(("vec", e))
         # orientation: θ_j − θ_P − θ0 − s (revolute) = 0
         lin = [(self._theta(j), 1.0)]
@@ -336,7 +338,8 @@ class AbsoluteSystem:
             oMi = data.oMi[j]
             b = self._body[j]
             q[b:b + 2] = (oMi.translation + oMi.rotation @ model.inertias[j].lever)[:2]
-            q[b + 2] = math.atan2(oMi.rotation[1, 0], oMi.rotation[0, 0])
+            P, th0, rev = self._jinfo[j]  # θ accumulated along the tree (no 2π wrap)
+            q[b + 2] = (q[self._body[P] + 2] if P else 0.0) + th0 + (qm[j - 1] if rev else 0.0)
         return q
 
     def initial_guess(self, nlp, seed):

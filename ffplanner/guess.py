@@ -120,6 +120,11 @@ def rigid_guess(nlp, seed: dict[str, float] | None = None) -> np.ndarray:
             q[jm.idx_q:jm.idx_q + 2] = (np.cos(val), np.sin(val))
     cols = guess_columns(system)
     m = system.nlam
+    if m:
+        from .transcription import check_counts
+
+        check_closures(system, q)
+        check_counts(system)
     Q = np.empty((N, system.nq))
     V = np.zeros((N, system.nv))
     QDD = np.zeros((N, system.nv))

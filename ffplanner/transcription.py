@@ -127,6 +127,8 @@ class NLP:
             raise ConfigError(f"the paths give {self.y_des.shape[1]} output components, the "
                               f"system has {sys.ny}", field="paths")
         nq, nv, m, nu, ny = sys.nq, sys.nv, sys.nlam, sys.nu, sys.ny
+        if m == 0:  # with closures, the guess first checks them for redundancy
+            check_counts(sys)
         self.nq, self.nv, self.m, self.nu, self.ny = nq, nv, m, nu, ny
         self.nx = 4 * nv + m + nu            # tangent size per node
         self.nxs = nq + 3 * nv + m + nu      # stored size per node
@@ -475,6 +477,17 @@ class NLP:
         if self.m:
             P.data[P.slices["lam"]] = 2 * self.h * self.options.multiplier_regularization
         return P.matrix()
+
+
+def check_counts(system) -> None:
+    """Raise when outputs and closures over-constrain the coordinates (r − m − s < 0)."""
+    r, m, s = system.nv, system.nlam, system.ny
+    if r - m - s < 0:
+        raise ConfigError(
+            f"the outputs and loop closures over-constrain the coordinates: r − m − s = "
+            f"{r} − {m} − {s} = {r - m - s} < 0 (coordinates − closure rows − servo rows)",
+            file=getattr(system, "source", None), field="outputs",
+            expected="at most r − m servo components")
 
 
 def _clip_psd(B: np.ndarray, floor: float = 0.0) -> np.ndarray:
