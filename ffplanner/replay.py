@@ -14,6 +14,10 @@ instead: the index-1 KKT system with CRBA/RNEA and Baumgarte stabilization, see
 ``B v = 0`` (the transcription imposes ``Φ = 0`` only at the nodes), and the replay
 reports the closure drift.
 
+Runs of the absolute-coordinate formulation are replayed on the minimal tree (their
+joint coordinates come first in ``q``); the dynamics check at the nodes is skipped
+for them, since that formulation meets the joint constraints only at position level.
+
 Configurations on Lie groups (continuous joints, free flyers: ``nq ≠ nv``) are
 integrated in local coordinates: on each interval ``q = q_k ⊕ δ`` with
 ``δ̇ = (∂(q_k ⊕ δ)/∂δ)⁻¹ v`` (Pinocchio's ``integrate``/``dIntegrate``).
@@ -195,6 +199,34 @@ def check_consistency(system: System, result: Result, tol: float = 1e-6) -> floa
     return worst
 
 
+def minimal_view(result: Result, system: System) -> tuple[Result, bool]:
+    """An absolute-coordinate run seen in the minimal coordinates of ``system``.
+
+    The absolute formulation keeps every joint coordinate first in ``q``, so the
+    minimal state is ``q[:, :nq]``, ``v[:, :nv]`` (see :mod:`ffplanner.absolute`). The
+    replay then runs on the minimal tree with Pinocchio's ABA: a fully independent
+    model. Returns ``(result, False)`` unchanged for a minimal-coordinate run.
+
+    Raises:
+        ConfigError: the run's coordinates do not fit ``system``.
+    """
+    if result.q.shape[1] == system.nq and result.v.shape[1] == system.nv:
+        return result, False
+    if result.meta.get("formulation") != "absolute" or result.q.shape[1] < system.nq \
+            or list(result.joint_names) != system.joint_names:
+        raise ConfigError(f"the run has {result.q.shape[1]} coordinates, the system "
+                          f"{system.nq}", field="system",
+                          expected="the system the run was planned with")
+    from dataclasses import replace
+
+    nq, nv = system.nq, system.nv
+    n = len(result.t)
+    return replace(result, q=result.q[:, :nq].copy(), v=result.v[:, :nv].copy(),
+                   qdd=result.qdd[:, :nv].copy(), a=result.a[:, :nv].copy(),
+                   lam=np.zeros((n, 0)), coordinate_names=system.coordinate_names,
+                   passive_index=[int(i) for i in system.passive_v]), True
+
+
 def forward_dynamics(system: System, data: pin.Data, q: np.ndarray, v: np.ndarray,
                      u: np.ndarray) -> np.ndarray:
     """``qdd = ABA(q, v, A u − K (q − q_rest) − D v)`` [m/s² or rad/s²], shape (nv,).
@@ -264,10 +296,11 @@ def replay(result: Result, system: System, options: ReplayOptions | None = None,
         FFPlannerError: the integrator fails (e.g. the state blows up).
     """
     options = options or ReplayOptions()
+    result, absolute = minimal_view(result, system)
     if options.samples_per_interval > 1 and reference is None:
         raise ConfigError("sampling between nodes needs the task's reference y_d(t)",
                           field="samples_per_interval", expected="1, or pass the task")
-    if check:
+    if check and not absolute:
         check_consistency(system, result)
     wall0 = time.perf_counter()
     model = system.model
@@ -372,6 +405,9 @@ def replay(result: Result, system: System, options: ReplayOptions | None = None,
                                                    for qq in q))
         stats["baumgarte_rad_s"] = options.baumgarte
         stats["initial_velocity_closure_residual"] = initial_bv
+    if absolute:
+        stats["formulation"] = ("absolute, replayed in minimal coordinates (the run's "
+                                "joint coordinates q[:, :nq])")
     stats["nfev"] = nfev
     stats["wall_time_s"] = time.perf_counter() - wall0
     stats["nodes"] = N

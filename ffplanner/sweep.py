@@ -7,7 +7,8 @@ of the table — a case that does not converge or raises is a row with its statu
 error message, never a crash of the sweep.
 
 Parameters (see :func:`valid_parameters`): ``nodes`` (N), ``rho_inf`` (ρ∞),
-``max_iterations`` (SQP iteration cap), ``control_regularization`` (ε), and for each
+``max_iterations`` (SQP iteration cap), ``control_regularization`` (ε),
+``formulation`` (``minimal`` or ``absolute``), and for each
 passive joint ``j``: ``stiffness.j`` [N m/rad or N/m], ``damping.j`` [N m s/rad or
 N s/m], ``rest.j`` [rad or m]. Changing passive data rebuilds the :class:`System`.
 
@@ -40,7 +41,8 @@ from .errors import ConfigError, FFPlannerError, UnknownNameError
 _log = logging.getLogger(__name__)
 
 #: parameters every task has; per passive joint there are stiffness./damping./rest.<joint>
-GLOBAL_PARAMETERS = ("nodes", "rho_inf", "max_iterations", "control_regularization")
+GLOBAL_PARAMETERS = ("nodes", "rho_inf", "max_iterations", "control_regularization",
+                     "formulation")
 PASSIVE_FIELDS = ("stiffness", "damping", "rest")
 
 
@@ -52,9 +54,16 @@ def valid_parameters(task) -> list[str]:
     return names
 
 
-def _convert(name: str, value: Any) -> float | int:
+def _convert(name: str, value: Any) -> float | int | str:
     """Validate and convert one value of parameter ``name``."""
     fld = f"--param {name}"
+    if name == "formulation":
+        from .problem import FORMULATIONS
+
+        if value not in FORMULATIONS:
+            raise ConfigError(f"got {value!r}", field=fld,
+                              expected="one of " + ", ".join(FORMULATIONS))
+        return str(value)
     try:
         x = float(value)
     except (TypeError, ValueError):
@@ -129,7 +138,8 @@ def apply_parameters(task, values: dict[str, Any]):
 
     values = validate(task, {k: [v] for k, v in values.items()})
     values = {k: v[0] for k, v in values.items()}
-    task = task.override(nodes=values.get("nodes"), rho_inf=values.get("rho_inf"))
+    task = task.override(nodes=values.get("nodes"), rho_inf=values.get("rho_inf"),
+                         formulation=values.get("formulation"))
     if "max_iterations" in values:
         task = replace(task, solver=replace(task.solver, max_iterations=values["max_iterations"]))
     if "control_regularization" in values:
@@ -313,7 +323,8 @@ def sweep(task_path: str | Path, params: dict[str, list], *, scheduler: str | No
 
 
 def _label(row: dict[str, Any], names: list[str]) -> str:
-    return ", ".join(f"{n}={row[n]:g}" for n in names)
+    return ", ".join(f"{n}={row[n]:g}" if isinstance(row[n], (int, float)) else f"{n}={row[n]}"
+                     for n in names)
 
 
 def write_sweep(out_dir: str | Path, sw: SweepResult, plot: bool = True,

@@ -206,3 +206,22 @@ def test_lie_group_replay_matches_the_euclidean_one(tmp_path):
         b = replay(r_lie, lie.problem.system, opts)
         assert b.max_deviation("tip") == pytest.approx(a.max_deviation("tip"), rel=1e-6)
         assert np.allclose(a.y, b.y, atol=1e-9)
+
+
+def test_absolute_formulation_run_replays_on_the_minimal_tree(task):
+    """An absolute-coordinate run (16 coordinates) replays on the 4-coordinate tree."""
+    from ffplanner.replay import minimal_view
+
+    t = task.override(nodes=50, formulation="absolute")
+    res = plan(t)
+    assert res.converged and res.q.shape[1] > t.problem.system.nq
+    view, absolute = minimal_view(res, t.problem.system)
+    assert absolute and view.q.shape == (50, 4)
+    assert np.allclose(np.array([t.problem.system.output(q) for q in view.q]), res.y_des,
+                       atol=1e-9)  # the joint coordinates of the run, exactly on the path
+    rep = replay(res, t.problem.system)
+    assert "absolute" in rep.stats["formulation"]
+    assert 1e-4 < rep.max_deviation("tip") < 0.05
+    with pytest.raises(ConfigError, match="coordinates"):
+        minimal_view(replace(res, meta={**res.meta, "formulation": "minimal"}),
+                     t.problem.system)

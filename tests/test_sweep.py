@@ -166,3 +166,11 @@ def test_worker_processes_send_results_back():
     res = sw.results[0]
     assert res.q.shape == (30, 4) and res.meta["overrides"] == {"nodes": 30}
     assert res.objective == pytest.approx(sw.rows[0]["objective"])
+
+
+def test_formulation_parameter(task):
+    assert validate(task, {"formulation": ["minimal", "absolute"]}) == \
+        {"formulation": ["minimal", "absolute"]}
+    with pytest.raises(ConfigError, match="minimal"):
+        validate(task, {"formulation": ["relative"]})
+    assert apply_parameters(task, {"formulation": "absolute"}).formulation == "absolute"

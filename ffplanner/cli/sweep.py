@@ -20,7 +20,7 @@ def register(sub) -> None:
     p.add_argument("task", help="task file (task.yaml)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=V1,V2,...",
                    help="a parameter and its values (repeat for a grid): nodes, rho_inf, "
-                        "max_iterations, control_regularization, stiffness.<joint>, "
+                        "max_iterations, control_regularization, formulation, stiffness.<joint>, "
                         "damping.<joint>, rest.<joint>")
     p.add_argument("--out", required=True, help="sweep folder to write")
     p.add_argument("--scheduler", help="address of a running Dask scheduler (tcp://host:port)")

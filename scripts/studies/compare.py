@@ -132,7 +132,8 @@ def _plot(curves, names, control, against, path: Path) -> None:
 
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for row, res, uref in curves:
-        lab = ", ".join(f"{n}={row[n]:g}" for n in names)
+        lab = ", ".join(f"{n}={row[n]:g}" if isinstance(row[n], (int, float))
+                        else f"{n}={row[n]}" for n in names)
         ax1.plot(res.t, res.u[:, res.actuator_names.index(control)], lw=1.1, label=lab)
         ax2.plot(res.t, res.u[:, res.actuator_names.index(control)] - uref, lw=1.1, label=lab)
     ax1.set_ylabel(f"{control} [N or N m]")

@@ -5,6 +5,7 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 export OUT=${OUT:-runs/studies}
 python scripts/studies/fig8_stable_inversion.py --out "$OUT/fig8_stable_inversion"
+scripts/studies/fig8_formulations.sh "$@"
 scripts/studies/fig9_rho_inf.sh "$@"
 scripts/studies/fig10_spring_damper.sh "$@"
 scripts/studies/fig10_undamped_threshold.sh "$@"
