@@ -1,0 +1,142 @@
+"""Robots by name from example-robot-data, system overlays with passive elastic joints,
+orientation outputs (log of the rotation error) and the UR5 elastic-elbow task."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from ffplanner import robots
+from ffplanner.errors import ConfigError, UnknownNameError
+from ffplanner.planner import plan
+from ffplanner.problem import load_task
+from ffplanner.system import System
+
+ROOT = Path(__file__).resolve().parents[1]
+UR5 = ROOT / "robots" / "ur5_elastic"
+
+
+@pytest.fixture(scope="module")
+def ur5():
+    return System.from_file(UR5 / "system.yaml")
+
+
+def test_names_and_paths():
+    names = robots.available()
+    for n in ("ur5", "panda", "double_pendulum", "double_pendulum_continuous"):
+        assert n in names and names[n].is_file() and names[n].suffix == ".urdf"
+    assert robots.urdf_path("ur5").name == "ur5_robot.urdf"
+
+
+def test_unknown_robot_lists_available():
+    with pytest.raises(UnknownNameError) as err:
+        robots.urdf_path("ur55")
+    msg = str(err.value)
+    assert "ur55" in msg and "ur5" in msg and "panda" in msg
+
+
+def test_meshes_resolve_with_package_dirs(ur5):
+    geom = pin.buildGeomFromUrdf(ur5.model, ur5.urdf, pin.VISUAL, package_dirs=ur5.package_dirs)
+    assert geom.ngeoms > 0
+    assert all(Path(g.meshPath).is_file() for g in geom.geometryObjects)
+
+
+def test_overlay(ur5):
+    assert ur5.nu == 5 and ur5.ny == 5 and [p.name for p in ur5.passive] == ["elbow_joint"]
+    assert np.allclose(ur5.model.gravity.linear, [0, 0, -9.81])
+    assert ur5.K[ur5.passive_v[0]] == 300.0
+
+
+def _overlay(tmp_path, text: str) -> Path:
+    p = tmp_path / "system.yaml"
+    p.write_text(text)
+    return p
+
+
+BASE = """robot: ur5
+actuated: [shoulder_pan_joint, shoulder_lift_joint, wrist_1_joint, wrist_2_joint, wrist_3_joint]
+passive: {elbow_joint: {stiffness: 300.0}}
+outputs: {tool: {frame: tool0, components: [x, y, z]}}
+"""
+
+
+@pytest.mark.parametrize("old, new, exc, words", [
+    ("robot: ur5", "robot: ur55", UnknownNameError, ["robot", "ur55", "panda", "field 'robot'"]),
+    ("passive: {elbow_joint:", "passive: {elbow:", UnknownNameError,
+     ["joint", "elbow", "elbow_joint", "passive.elbow"]),
+    ("frame: tool0", "frame: tool9", UnknownNameError, ["frame", "tool9", "tool0"]),
+    ("robot: ur5", "robot: ur5\nurdf: x.urdf", ConfigError, ["robot", "either"]),
+    ("components: [x, y, z]}", "components: [x], kind: angle}", ConfigError, ["kind", "orientation"]),
+])
+def test_bad_overlays(tmp_path, old, new, exc, words):
+    p = _overlay(tmp_path, BASE.replace(old, new))
+    with pytest.raises(exc) as err:
+        System.from_file(p)
+    msg = str(err.value)
+    assert str(p) in msg
+    for w in words:
+        assert w in msg
+
+
+def _random_q(system, rng):
+    return pin.randomConfiguration(system.model, -np.ones(system.nq) * 2.5, np.ones(system.nq) * 2.5) \
+        if system.nq == system.nv else pin.randomConfiguration(system.model)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_orientation_jacobian_fd(ur5, seed):
+    rng = np.random.default_rng(seed)
+    np.random.seed(seed)
+    q = _random_q(ur5, rng)
+    y, J = ur5.output_and_jacobian(q)
+    eps = 1e-6
+    Jfd = np.empty_like(J)
+    for j in range(ur5.nv):
+        e = np.zeros(ur5.nv)
+        e[j] = eps
+        Jfd[:, j] = (ur5.output(pin.integrate(ur5.model, q, e))
+                     - ur5.output(pin.integrate(ur5.model, q, -e))) / (2 * eps)
+    assert np.allclose(J, Jfd, atol=1e-7)
+    assert np.allclose(ur5.output(q), y)
+    # the orientation rows are log3(R_ref^T R) components (y, z)
+    R = ur5.data.oMf[ur5.outputs[1].frame_id].rotation
+    assert np.allclose(y[3:], pin.log3(ur5.outputs[1].reference_matrix.T @ R)[[1, 2]])
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_output_hessian_and_drift_fd(ur5, seed):
+    np.random.seed(seed)
+    rng = np.random.default_rng(seed)
+    q = _random_q(ur5, rng)
+    w = rng.standard_normal(ur5.ny)
+    H = ur5.output_hessian(q, w)
+    eps = 1e-5
+    Hfd = np.empty_like(H)
+    for j in range(ur5.nv):
+        e = np.zeros(ur5.nv)
+        e[j] = eps
+        Hfd[:, j] = (w @ ur5.output_jacobian(pin.integrate(ur5.model, q, e))
+                     - w @ ur5.output_jacobian(pin.integrate(ur5.model, q, -e))) / (2 * eps)
+    assert np.allclose(H, 0.5 * (Hfd + Hfd.T), atol=1e-6)
+    v = rng.standard_normal(ur5.nv)
+    drift = ur5.frame_velocity_drift(q, v)
+    h = 1e-3  # log3 is accurate to ~1e-12 only: a smaller h loses to rounding (measured)
+    fd = (ur5.output(q + h * v) - 2 * ur5.output(q) + ur5.output(q - h * v)) / h**2
+    assert np.allclose(drift, fd, atol=1e-6)
+
+
+def test_ur5_elastic_line_converges():
+    task = load_task(UR5 / "task.yaml").override(nodes=40)
+    r = plan(task)
+    assert r.converged, r.status
+    assert r.residuals["max_servo_error"] <= 1e-9
+    assert r.meta["urdf"].endswith("ur5_robot.urdf")
+    assert r.meta["package_dirs"] == robots.package_dirs()
+    # the tool moved 0.2 m along y while the elbow deflected
+    assert r.y_des[-1, 1] - r.y_des[0, 1] == pytest.approx(0.2)
+    assert np.ptp(r.beta) > 1e-3
+    zd = r.meta["zero_dynamics"]
+    assert zd is not None and zd["suggested_pre"] > 0
