@@ -53,7 +53,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.integrate import solve_ivp
 
-from .errors import ConfigError, FFPlannerError
+from .errors import ConfigError, FFPlannerError, UnknownNameError
 from .result import Result
 from .system import System
 
@@ -100,6 +100,9 @@ class ReplayOptions:
             if not np.all(np.isfinite(val)) or np.any(val < 0):
                 raise ConfigError(f"got {getattr(self, name)!r}", field=name,
                                   expected="gains >= 0 (a number or one per actuator)")
+        if not (isinstance(self.baumgarte, (int, float)) and 0 <= self.baumgarte < 1e6):
+            raise ConfigError(f"got {self.baumgarte!r}", field="baumgarte",
+                              expected="a frequency >= 0 rad/s")
         if isinstance(self.samples_per_interval, bool) or int(self.samples_per_interval) != \
                 self.samples_per_interval or self.samples_per_interval < 1:
             raise ConfigError(f"got {self.samples_per_interval!r}", field="samples_per_interval",
@@ -133,6 +136,8 @@ class ReplayResult:
 
     def max_deviation(self, output: str) -> float:
         """Max over time of the deviation norm of named output ``output`` [m]."""
+        if output not in self.stats["outputs"]:
+            raise UnknownNameError("output", output, list(self.stats["outputs"]))
         return float(self.stats["outputs"][output]["max"])
 
     def summary(self) -> dict[str, Any]:
@@ -289,7 +294,8 @@ def replay(result: Result, system: System, options: ReplayOptions | None = None,
     Returns:
         The replay with deviation statistics in ``stats``: ``labels`` (per component)
         and ``outputs`` (per named output: norm of its components), each with ``max``
-        and ``rms`` [m], ``t_max`` [s]; ``final_state_error``; ``nfev``; ``wall_time_s``.
+        and ``rms`` [m], ``t_max`` [s]; ``max_state_deviation_at_nodes`` (replayed vs
+        planned ``q``, ``v``); ``nfev``; ``wall_time_s``; for closed loops the closure drift.
 
     Raises:
         ConfigError: bad options or a system that does not match the run.
