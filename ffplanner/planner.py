@@ -77,12 +77,16 @@ def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
             "versions": _versions()}
     timings = {"solve_time_s": res.solve_time_s, "setup_time_s": setup_time,
                "qp_time_s": res.qp_time_s, "eval_time_s": res.eval_time_s}
+    # "β": the elastic passive joints (spring or damper); on closed loops the other passive
+    # joints (prismatic legs, plate revolutes) are just kinematics
+    beta = [(p, i) for p, i in zip(sys.passive, sys.passive_v, strict=True)
+            if p.stiffness > 0 or p.damping > 0] or list(zip(sys.passive, sys.passive_v, strict=True))
     return Result(t=nlp.t.copy(), q=z["q"].copy(), v=z["v"].copy(), qdd=z["qdd"].copy(),
                   a=z["a"].copy(), lam=z["lam"].copy(), u=z["u"].copy(), y=y,
                   y_des=nlp.y_des.copy(), joint_names=sys.joint_names,
                   coordinate_names=sys.coordinate_names, actuator_names=list(sys.actuated),
-                  output_names=sys.output_labels(), passive_names=[p.name for p in sys.passive],
-                  passive_index=[int(i) for i in sys.passive_v], status=res.status,
+                  output_names=sys.output_labels(), passive_names=[p.name for p, _ in beta],
+                  passive_index=[int(i) for _, i in beta], status=res.status,
                   iterations=res.iterations, objective=nlp.objective(res.x, regularized=False),
                   history=res.history, timings=timings, residuals=residuals, meta=meta)
 

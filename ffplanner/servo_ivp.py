@@ -63,15 +63,21 @@ def integrate_servo(system, reference: Reference, q0: np.ndarray, scheme: Genera
     t = hz.times
     h = hz.step
     yd = reference(t)[0]
-    nv, nu = system.nv, system.nu
+    nv, nu, m = system.nv, system.nu, system.nlam
     q, v = np.asarray(q0, dtype=float).copy(), np.zeros(nv)
-    # consistent start at rest: qdd, u from the dynamics and the acceleration-level servo
-    qdd, u = _initial_acceleration(system, q, v, reference, t[0])
+    # consistent start at rest: qdd, u (and λ) from the dynamics and the acceleration-level
+    # servo (and closure) constraints
+    qdd, u, lam = _initial_acceleration(system, q, v, reference, t[0])
     a = qdd.copy()
     Q, V, U = [q.copy()], [v.copy()], [u.copy()]
+    # watched for divergence: the elastic passive joints (displacement from rest), or, if
+    # there are none, all passive joints (displacement from the start)
+    elastic = [i for p, i in zip(system.passive, system.passive_v, strict=True) if p.stiffness > 0]
+    watch = np.array(elastic or list(system.passive_v), dtype=int)
+    q_start = q.copy()
     for k in range(len(t) - 1):
         # predictor: unknowns z = (dq (nv), qdd (nv), u (nu)); v and a follow linearly
-        qdd_n, u_n = qdd.copy(), u.copy()
+        qdd_n, u_n, lam_n = qdd.copy(), u.copy(), lam.copy()
         a_n = (s.alpha_f * qdd + (1 - s.alpha_f) * qdd_n - s.alpha_m * a) / (1 - s.alpha_m)
         ok = False
         for _ in range(newton_iterations):
@@ -81,34 +87,47 @@ def integrate_servo(system, reference: Reference, q0: np.ndarray, scheme: Genera
             q_n = pin.integrate(system.model, q, dq)
             r_dyn = system.dynamics(q_n, v_n, qdd_n, u_n)
             y, Jy = system.output_and_jacobian(q_n)
-            r = np.concatenate([r_dyn, y - yd[k + 1]])
+            if m:
+                phi, B = system.closure(q_n)
+                r_dyn = r_dyn + B.T @ lam_n
+                r = np.concatenate([r_dyn, y - yd[k + 1], phi])
+            else:
+                r = np.concatenate([r_dyn, y - yd[k + 1]])
             if np.max(np.abs(r)) < tol * (1 + np.max(np.abs(u_n))):
                 ok = True
                 break
             dr_dq, dr_dv, M = system.dynamics_derivatives(q_n, v_n, qdd_n)
+            if m:
+                dr_dq = dr_dq + system.closure_force_derivative(q_n, lam_n)
             # chain rule through a_n(qdd_n): da/dqdd = (1-af)/(1-am)
             c = (1 - s.alpha_f) / (1 - s.alpha_m)
             dq_dqdd = h * h * s.beta * c * np.eye(nv)   # tangent step (Jacobian of integrate ≈ I·)
             dv_dqdd = h * s.gamma * c * np.eye(nv)
-            Jint = pin.dIntegrate(system.model, q, dq, pin.ARG1)
-            J = np.zeros((nv + system.ny, nv + nu))
+            Jint = pin.dIntegrate(system.model, q, dq, pin.ARG1) if not system.is_euclidean \
+                else np.eye(nv)
+            ny = system.ny
+            J = np.zeros((nv + ny + m, nv + nu + m))
             J[:nv, :nv] = dr_dq @ Jint @ dq_dqdd + dr_dv @ dv_dqdd + M
-            J[:nv, nv:] = -system.A
-            J[nv:, :nv] = Jy @ Jint @ dq_dqdd
+            J[:nv, nv:nv + nu] = -system.A
+            J[nv:nv + ny, :nv] = Jy @ Jint @ dq_dqdd
+            if m:
+                J[:nv, nv + nu:] = B.T
+                J[nv + ny:, :nv] = B @ Jint @ dq_dqdd
             try:
                 step = np.linalg.lstsq(J, -r, rcond=None)[0]
             except np.linalg.LinAlgError:
                 break
             qdd_n = qdd_n + step[:nv]
-            u_n = u_n + step[nv:]
+            u_n = u_n + step[nv:nv + nu]
+            lam_n = lam_n + step[nv + nu:]
             if not np.all(np.isfinite(step)):
                 break
-        q, v, qdd, a, u = q_n, v_n, qdd_n, a_n, u_n
+        q, v, qdd, a, u, lam = q_n, v_n, qdd_n, a_n, u_n, lam_n
         Q.append(q.copy())
         V.append(v.copy())
         U.append(u.copy())
-        passive = np.abs(system.elastic_displacement(q)[system.passive_v]) if len(system.passive_v) \
-            else np.zeros(0)
+        passive = np.abs(system.elastic_displacement(q)[watch]) if elastic \
+            else np.abs((q - q_start)[watch])
         reason = ""
         if not ok:
             reason = "Newton did not converge"
@@ -124,13 +143,24 @@ def integrate_servo(system, reference: Reference, q0: np.ndarray, scheme: Genera
 
 
 def _initial_acceleration(system, q, v, reference, t0):
-    """``(qdd, u)`` from ``M qdd + h + K e + D v = A u`` and ``J qdd = ÿ_d − J̇ v``."""
+    """``(qdd, u, λ)`` from ``M qdd + h + K e + D v + Bᵀλ = A u``, ``J qdd = ÿ_d − J̇ v`` and
+    ``B qdd = −Ḃ v``."""
     _, _, ydd = reference(np.array([t0]))
     _, J = system.output_and_jacobian(q)
     drift = system.frame_velocity_drift(q, v)
     _, _, M = system.dynamics_derivatives(q, v, np.zeros(system.nv))
     rhs_dyn = -system.dynamics(q, v, np.zeros(system.nv), np.zeros(system.nu))
-    nv, nu = system.nv, system.nu
-    K = np.block([[M, -system.A], [J, np.zeros((J.shape[0], nu))]])
-    sol = np.linalg.lstsq(K, np.concatenate([rhs_dyn, ydd[0] - drift]), rcond=None)[0]
-    return sol[:nv], sol[nv:]
+    nv, nu, m = system.nv, system.nu, system.nlam
+    if m:
+        from .guess import _closure_drift
+
+        B = system.closure(q)[1]
+        ny = J.shape[0]
+        K = np.block([[M, -system.A, B.T], [J, np.zeros((ny, nu + m))],
+                      [B, np.zeros((m, nu + m))]])
+        rhs = np.concatenate([rhs_dyn, ydd[0] - drift, -_closure_drift(system, q, v)])
+    else:
+        K = np.block([[M, -system.A], [J, np.zeros((J.shape[0], nu))]])
+        rhs = np.concatenate([rhs_dyn, ydd[0] - drift])
+    sol = np.linalg.lstsq(K, rhs, rcond=None)[0]
+    return sol[:nv], sol[nv:nv + nu], sol[nv + nu:]
