@@ -1,0 +1,115 @@
+"""Joints with nq != nv (continuous joints: q = (cos, sin)): the Lie-group path of the
+transcription (retract by ``integrate``, generalized-α q-rows by ``difference`` with
+``dDifference`` Jacobians, elastic displacement by ``difference``), checked on the
+manifold against finite differences, and the serial task solved on a model whose
+joint1 and passive joint3 are continuous."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from ffplanner.guess import rigid_guess
+from ffplanner.planner import build, plan
+from ffplanner.problem import load_task
+
+ROOT = Path(__file__).resolve().parents[1]
+CONT = ROOT / "robots" / "serial_cart_continuous" / "task.yaml"
+REV = ROOT / "robots" / "serial_cart" / "task.yaml"
+N = 30
+
+
+@pytest.fixture(scope="module")
+def nlp_x():
+    task = load_task(CONT)
+    prob = task.problem.with_nodes(N)
+    nlp = build(prob, task.transcription)
+    x = rigid_guess(nlp, prob.seed)
+    return nlp, x
+
+
+def test_model_is_lie_group(nlp_x):
+    nlp, _ = nlp_x
+    assert (nlp.nq, nlp.nv) == (6, 4) and not nlp.euclidean
+    assert nlp.n_store == nlp.n + 2 * N
+
+
+def _random_point(nlp, x, seed):
+    rng = np.random.default_rng(seed)
+    d = rng.standard_normal(nlp.n) * 0.3
+    return nlp.retract(x, d), rng
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_constraint_jacobian_on_manifold(nlp_x, seed):
+    nlp, x0 = nlp_x
+    x, rng = _random_point(nlp, x0, seed)
+    _, J = nlp.constraints_and_jacobian(x)
+    for _ in range(3):
+        d = rng.standard_normal(nlp.n)
+        eps = 1e-6
+        fd = (nlp.constraints(nlp.retract(x, d, eps)) - nlp.constraints(nlp.retract(x, d, -eps))) \
+            / (2 * eps)
+        assert np.allclose(J @ d, fd, rtol=1e-5, atol=1e-5 * max(1.0, np.abs(fd).max()))
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_objective_gradient_on_manifold(nlp_x, seed):
+    nlp, x0 = nlp_x
+    x, rng = _random_point(nlp, x0, seed)
+    g = nlp.objective_gradient(x)
+    d = rng.standard_normal(nlp.n)
+    eps = 1e-6
+    fd = (nlp.objective(nlp.retract(x, d, eps)) - nlp.objective(nlp.retract(x, d, -eps))) / (2 * eps)
+    assert fd == pytest.approx(g @ d, rel=1e-6, abs=1e-10)
+
+
+@pytest.mark.parametrize("seed", [5, 6])
+def test_dynamics_derivatives_on_manifold(nlp_x, seed):
+    nlp, _ = nlp_x
+    sys_ = nlp.system
+    rng = np.random.default_rng(seed)
+    q = pin.randomConfiguration(sys_.model, -np.ones(sys_.nq), np.ones(sys_.nq))
+    q = pin.normalize(sys_.model, q)
+    v, a = rng.standard_normal(sys_.nv), rng.standard_normal(sys_.nv)
+    u = rng.standard_normal(sys_.nu)
+    dq, dv, M = sys_.dynamics_derivatives(q, v, a)
+    eps = 1e-6
+    for j in range(sys_.nv):
+        e = np.zeros(sys_.nv)
+        e[j] = eps
+        fq = (sys_.dynamics(pin.integrate(sys_.model, q, e), v, a, u)
+              - sys_.dynamics(pin.integrate(sys_.model, q, -e), v, a, u)) / (2 * eps)
+        fv = (sys_.dynamics(q, v + e, a, u) - sys_.dynamics(q, v - e, a, u)) / (2 * eps)
+        assert np.allclose(dq[:, j], fq, atol=1e-6)
+        assert np.allclose(dv[:, j], fv, atol=1e-6)
+    Mc = np.triu(pin.crba(sys_.model, sys_.model.createData(), q))
+    assert np.allclose(M, Mc + np.triu(Mc, 1).T, atol=1e-12)
+
+
+def test_retract_stays_on_manifold(nlp_x):
+    nlp, x0 = nlp_x
+    x, _ = _random_point(nlp, x0, 7)
+    q = nlp.split(x)["q"]
+    for jn in ("joint1", "joint3"):
+        jm = nlp.system.model.joints[nlp.system.model.getJointId(jn)]
+        cs = q[:, jm.idx_q:jm.idx_q + 2]
+        assert np.allclose(np.linalg.norm(cs, axis=1), 1.0, atol=1e-12)
+
+
+def test_continuous_model_solves_like_revolute():
+    cont = plan(load_task(CONT).override(nodes=50))
+    rev = plan(load_task(REV).override(nodes=50))
+    assert cont.converged and rev.converged
+    assert cont.iterations == rev.iterations
+    assert cont.objective == pytest.approx(rev.objective, rel=1e-9)
+    assert cont.residuals["max_servo_error"] <= 1e-9
+    # joint3's angle from (cos, sin) equals the revolute solution's beta
+    model = load_task(CONT).problem.system.model
+    jm = model.joints[model.getJointId("joint3")]
+    beta = np.arctan2(cont.q[:, jm.idx_q + 1], cont.q[:, jm.idx_q])
+    assert np.allclose(beta, rev.q[:, 3], atol=1e-8)
+    assert np.allclose(cont.u, rev.u, atol=1e-6 * np.abs(rev.u).max())
