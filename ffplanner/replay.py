@@ -294,8 +294,9 @@ def replay(result: Result, system: System, options: ReplayOptions | None = None,
     Returns:
         The replay with deviation statistics in ``stats``: ``labels`` (per component)
         and ``outputs`` (per named output: norm of its components), each with ``max``
-        and ``rms`` [m], ``t_max`` [s]; ``max_state_deviation_at_nodes`` (replayed vs
-        planned ``q``, ``v``); ``nfev``; ``wall_time_s``; for closed loops the closure drift.
+        and ``rms`` [m, or rad for orientation outputs: ``unit``], ``t_max`` [s];
+        ``max_state_deviation_at_nodes`` (replayed vs planned ``q``, ``v``); ``nfev``;
+        ``wall_time_s``; for closed loops the closure drift.
 
     Raises:
         ConfigError: bad options or a system that does not match the run.
@@ -397,10 +398,12 @@ def replay(result: Result, system: System, options: ReplayOptions | None = None,
         e = np.abs(err[:, i])
         stats["labels"][lab] = {"max": float(e.max()), "rms": float(np.sqrt(np.mean(e**2))),
                                 "t_max": float(t[int(np.argmax(e))])}
+    units = {o.name: ("rad" if getattr(o, "kind", "position") == "orientation" else "m")
+             for o in system.outputs}
     for name, idx in groups.items():
         e = np.linalg.norm(err[:, idx], axis=1)
         stats["outputs"][name] = {"max": float(e.max()), "rms": float(np.sqrt(np.mean(e**2))),
-                                  "t_max": float(t[int(np.argmax(e))])}
+                                  "t_max": float(t[int(np.argmax(e))]), "unit": units[name]}
     node_idx = np.arange(0, len(t), m)
     dq_nodes = [(a - b) if euclid else pin.difference(model, b, a)
                 for a, b in zip(q[node_idx], Q, strict=True)]
@@ -527,11 +530,12 @@ def plot_replays(replays: dict[str, ReplayResult], path: str | Path) -> None:
     fig, axes = plt.subplots(len(groups), 1, figsize=(8, 2.4 * len(groups)), sharex=True,
                              squeeze=False)
     for ax, (name, idx) in zip(axes[:, 0], groups.items(), strict=True):
+        unit = "m" + first.stats.get("outputs", {}).get(name, {}).get("unit", "m")  # mm, mrad
         for label, r in replays.items():
             e = np.linalg.norm(r.error[:, idx], axis=1)
             ax.semilogy(r.t, np.maximum(e, 1e-12) * 1e3,
-                        label=f"{label} (max {e.max() * 1e3:.3g} mm)")
-        ax.set_ylabel(f"|{name} - {name}_d| [mm]")
+                        label=f"{label} (max {e.max() * 1e3:.3g} {unit})")
+        ax.set_ylabel(f"|{name} - {name}_d| [{unit}]")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
     axes[-1, 0].set_xlabel("t [s]")

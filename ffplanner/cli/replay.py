@@ -62,7 +62,8 @@ def run(args) -> int:
     for name, r in replays.items():
         print(f"  {name}:")
         for out, s in r.stats["outputs"].items():
-            print(f"    {out:10s} max {s['max'] * 1e3:10.4f} mm   rms {s['rms'] * 1e3:10.4f} mm"
-                  f"   (max at t = {s['t_max']:.3f} s)")
+            unit = "m" + s.get("unit", "m")  # mm or mrad
+            print(f"    {out:12s} max {s['max'] * 1e3:10.4f} {unit:4s} rms {s['rms'] * 1e3:10.4f} "
+                  f"{unit:4s} (max at t = {s['t_max']:.3f} s)")
     print("wrote " + ", ".join(str(p) for p in written))
     return 0
