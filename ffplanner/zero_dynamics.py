@@ -104,8 +104,15 @@ def zero_dynamics(system, q: np.ndarray) -> ZeroDynamics:
     zero = np.zeros(nv)
     dq, dv, M = system.dynamics_derivatives(np.asarray(q, dtype=float), zero, zero)
     _, Jy = system.output_and_jacobian(q)
+    G = system.A
+    if getattr(system, "nlam", 0):
+        # closed loops / DAE: the held outputs and the closures fix Jy δq = 0, B δq = 0;
+        # actuator and constraint forces (A u + Bᵀλ) are projected out
+        _, Bc = system.closure(q)
+        Jy = np.vstack([Jy, Bc])
+        G = np.hstack([system.A, Bc.T])
     N = sla.null_space(Jy) if Jy.shape[0] else np.eye(nv)
-    Bp = sla.null_space(system.A.T).T if system.nu else np.eye(nv)
+    Bp = sla.null_space(G.T).T if G.shape[1] else np.eye(nv)
     if N.shape[1] != Bp.shape[0]:
         raise FFPlannerError(
             f"the zero dynamics is not square: holding the outputs leaves {N.shape[1]} "

@@ -1,0 +1,72 @@
+"""The reconstructed 3-RPR parallel manipulator (SPEC §2.3, paper §3.2).
+
+Paper: J = 1.2864e-3 after 20 iterations (its exact geometry is unknown); SPEC's
+independent model of this reading: J ≈ 1.7e-3. We test the order of magnitude."""
+
+import numpy as np
+import pytest
+from factories import ROOT
+
+import ffplanner
+from ffplanner.absolute import AbsoluteSystem
+from ffplanner.guess import rigid_guess
+from ffplanner.servo_ivp import integrate_servo
+from ffplanner.zero_dynamics import zero_dynamics
+
+TASK = ROOT / "robots" / "parallel_3rpr" / "task.yaml"
+
+
+@pytest.fixture(scope="module")
+def parallel():
+    return ffplanner.plan(ffplanner.load_task(TASK))
+
+
+def test_parallel_converges(parallel):
+    r = parallel
+    assert r.converged and r.iterations <= 20
+    assert r.residuals["max_servo_error"] <= 1e-9
+    assert r.residuals["max_constraint_violation"] <= 1e-10
+    assert 5e-4 < r.objective < 5e-3  # same order as the paper's 1.2864e-3 and SPEC's 1.7e-3
+    assert r.passive_names == ["spring2"]
+
+
+def test_parallel_closures_hold_independently(parallel):
+    s = ffplanner.System.from_file(TASK.parent / "system.yaml")
+    assert max(np.abs(s.closure(q)[0]).max() for q in parallel.q) < 1e-10
+    y = np.array([s.output(q) for q in parallel.q])
+    assert np.abs(y - parallel.y_des).max() < 1e-9
+
+
+def test_pre_and_post_actuation(parallel):
+    """Non-causal: β leaves the origin before the motion starts (t < 0.75 s) and has not
+    settled before it ends (t > 2.75 s)."""
+    r = parallel
+    beta, t = r.beta[:, 0], r.t
+    assert np.abs(beta[t < 0.75]).max() > 1e-4
+    assert np.abs(beta[t > 2.75]).max() > 1e-4
+    assert np.ptp(r.y_des[t < 0.75], axis=0).max() == 0.0  # the plate is still meanwhile
+    assert np.abs(r.u[t < 0.75]).max() > 0.1
+
+
+def test_zero_dynamics_is_a_saddle():
+    s = ffplanner.System.from_file(TASK.parent / "system.yaml")
+    z = zero_dynamics(s, np.zeros(s.nq))
+    assert z.is_saddle
+    # the same in the absolute formulation of the serial machine: a cross-check of the
+    # closure-aware projection against minimal coordinates
+    serial = ffplanner.System.from_file(ROOT / "robots" / "serial_cart" / "system.yaml")
+    task = ffplanner.load_task(ROOT / "robots" / "serial_cart" / "task.yaml")
+    nlp = ffplanner.build(task.problem, task.transcription)
+    q0 = nlp.split(rigid_guess(nlp, task.problem.seed))["q"][0]
+    a = AbsoluteSystem(serial)
+    zm, za = zero_dynamics(serial, q0), zero_dynamics(a, a.from_minimal(q0))
+    assert np.allclose(np.sort(zm.eigenvalues.real), np.sort(za.eigenvalues.real), rtol=1e-6)
+
+
+def test_classical_method_diverges_on_parallel_machine(parallel):
+    task = ffplanner.load_task(TASK)
+    nlp = ffplanner.build(task.problem, task.transcription)
+    q0 = nlp.split(rigid_guess(nlp, task.problem.seed))["q"][0]
+    r = integrate_servo(task.problem.system, task.problem.reference, q0, task.transcription.scheme)
+    assert r.diverged and r.time < 2.75
+    assert np.abs(r.u).max() > 10 * np.abs(parallel.u).max() or "Newton" in r.reason
