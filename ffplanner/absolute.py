@@ -142,6 +142,18 @@ class AbsoluteSystem:
         self.outputs = minimal.outputs
         self._out = []
         for o in self.outputs:
+            if getattr(o, "kind", "position") == "orientation":
+                if tuple(o.components) != ("z",):
+                    raise ConfigError(f"output '{o.name}' uses {list(o.components)}",
+                                      file=minimal.source, field=f"outputs.{o.name}.components",
+                                      expected="[z] (rotation in the plane) for the absolute formulation")
+                # planar: log3(R_refᵀ R)_z = θ_frame − θ_ref (no wrap near the reference)
+                f = model.frames[o.frame_id]
+                Rf = f.placement.rotation
+                Rref = o.reference_matrix
+                c0 = math.atan2(Rf[1, 0], Rf[0, 0]) - math.atan2(Rref[1, 0], Rref[0, 0])
+                self._out.append((("ang", self._theta(f.parentJoint), c0), None))
+                continue
             if any(c == "z" for c in o.components):
                 raise ConfigError(f"output '{o.name}' uses z", file=minimal.source,
                                   field=f"outputs.{o.name}.components",
@@ -305,6 +317,13 @@ class AbsoluteSystem:
     def output_and_jacobian(self, q):
         ys, Js = [], []
         for e, rows in self._out:
+            if rows is None:  # planar orientation: linear in the body angle
+                _, th, c0 = e
+                J = np.zeros((1, self.nq))
+                J[0, th] = 1.0
+                ys.append(np.array([q[th] + c0]))
+                Js.append(J)
+                continue
             val, J = e.value_jac(q)
             ys.append(val[rows])
             Js.append(J[rows])
@@ -320,6 +339,9 @@ class AbsoluteSystem:
         H = np.zeros((self.nq, self.nq))
         i = 0
         for e, rows in self._out:
+            if rows is None:
+                i += 1
+                continue
             lam2 = np.zeros(2)
             for r in rows:
                 lam2[r] = w[i]

@@ -70,3 +70,26 @@ def test_classical_method_diverges_on_parallel_machine(parallel):
     r = integrate_servo(task.problem.system, task.problem.reference, q0, task.transcription.scheme)
     assert r.diverged and r.time < 2.75
     assert np.abs(r.u).max() > 10 * np.abs(parallel.u).max() or "Newton" in r.reason
+
+
+def test_parallel_absolute_formulation(parallel):
+    """The paper solves this machine in absolute coordinates: same J to O(h²)."""
+    r = ffplanner.plan(ffplanner.load_task(TASK).override(formulation="absolute"))
+    assert r.converged
+    assert r.residuals["max_constraint_violation"] <= 1e-10
+    assert r.objective == pytest.approx(parallel.objective, rel=0.02)
+    rel = np.linalg.norm(r.u - parallel.u) / np.linalg.norm(parallel.u)
+    assert rel < 0.05, rel
+
+
+def test_absolute_orientation_output_derivatives():
+    a = AbsoluteSystem(ffplanner.System.from_file(TASK.parent / "system.yaml"))
+    rng = np.random.default_rng(5)
+    q = rng.normal(size=a.nq) * 0.3
+    _, J = a.output_and_jacobian(q)
+    eps = 1e-6
+    fd = np.array([(a.output(q + e) - a.output(q - e)) / (2 * eps) for e in eps * np.eye(a.nq)]).T
+    assert np.allclose(J, fd, atol=1e-7)
+    q0 = a.from_minimal(np.zeros(8))
+    assert np.allclose(a.output(q0), ffplanner.System.from_file(TASK.parent / "system.yaml").output(
+        np.zeros(8)), atol=1e-9)
