@@ -248,9 +248,20 @@ class AbsoluteSystem:
     def coordinate_names(self) -> list[str]:
         names = list(self.minimal.joint_names)
         for j in range(1, self.nj + 1):
-            body = self.minimal.model.names[j]
+            body = self.body_names[j - 1]
             names += [f"{body}.x", f"{body}.y", f"{body}.theta"]
         return names
+
+    @property
+    def body_names(self) -> list[str]:
+        """The URDF link moved by each joint (the first body frame on it)."""
+        model = self.minimal.model
+        out = []
+        for j in range(1, self.nj + 1):
+            names = [f.name for f in model.frames
+                     if f.parentJoint == j and f.type == pin.FrameType.BODY]
+            out.append(names[0] if names else model.names[j])
+        return out
 
     @property
     def output_names(self) -> list[str]:
