@@ -128,7 +128,138 @@ class Hold(Path):
         return p, np.zeros_like(p), np.zeros_like(p)
 
 
-PATH_TYPES: dict[str, type[Path]] = {"line": Line, "arc": Arc, "hold": Hold}
+@dataclass(frozen=True)
+class Arc3(Path):
+    """Circular arc in 3-D (or any dimension ≥ 2): ``center + r (cos φ e₁ + sin φ e₂)``
+    with ``e₁``, ``e₂`` the orthonormalized ``axes`` (Gram–Schmidt), ``φ`` from
+    ``start_angle`` to ``end_angle`` [deg]. Radius [m]."""
+
+    center: tuple[float, ...]
+    radius: float
+    start_angle: float
+    end_angle: float
+    axes: tuple[tuple[float, ...], tuple[float, ...]]
+
+    @property
+    def dim(self) -> int:  # type: ignore[override]
+        return len(self.center)
+
+    def basis(self) -> tuple[np.ndarray, np.ndarray]:
+        e1 = np.asarray(self.axes[0], dtype=float)
+        e1 = e1 / np.linalg.norm(e1)
+        e2 = np.asarray(self.axes[1], dtype=float)
+        e2 = e2 - (e2 @ e1) * e1
+        return e1, e2 / np.linalg.norm(e2)
+
+    def evaluate(self, s):
+        s = np.asarray(s, dtype=float)[:, None]
+        e1, e2 = self.basis()
+        a0, a1 = math.radians(self.start_angle), math.radians(self.end_angle)
+        phi = a0 + s * (a1 - a0)
+        w = a1 - a0
+        c, sn = np.cos(phi), np.sin(phi)
+        r = self.radius
+        p = np.asarray(self.center) + r * (c * e1 + sn * e2)
+        dp = r * w * (-sn * e1 + c * e2)
+        ddp = -r * w**2 * (c * e1 + sn * e2)
+        return p, dp, ddp
+
+
+class Spline(Path):
+    """C² cubic spline through waypoints (any dimension), parameterized by normalized
+    cumulative chord length (``s = 0`` at the first point, 1 at the last).
+
+    Args:
+        points: (m, dim) waypoints [m or rad], m ≥ 2, consecutive points distinct.
+        bc: SciPy ``CubicSpline`` end condition: ``"natural"`` (default; zero second
+            derivative at the ends) or ``"not-a-knot"``.
+        knots: parameter values of the points (strictly increasing, normalized to
+            [0, 1]); default: chord length.
+    """
+
+    def __init__(self, points, bc: str = "natural", knots=None) -> None:
+        from scipy.interpolate import CubicSpline
+
+        P = np.asarray(points, dtype=float)
+        if P.ndim != 2 or P.shape[0] < 2:
+            raise ConfigError(f"got shape {P.shape}", field="points",
+                              expected="at least 2 points of equal dimension")
+        if knots is None:
+            seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
+            if np.any(seg <= 0):
+                raise ConfigError("two consecutive waypoints coincide", field="points",
+                                  expected="distinct consecutive points")
+            u = np.concatenate([[0.0], np.cumsum(seg)])
+        else:
+            u = np.asarray(knots, dtype=float)
+            if u.shape != (P.shape[0],) or np.any(np.diff(u) <= 0):
+                raise ConfigError("knots must increase strictly, one per point", field="knots")
+        u = (u - u[0]) / (u[-1] - u[0])
+        if P.shape[0] == 2:
+            bc = "not-a-knot"  # a straight segment
+        self.points = P
+        self.knots = u
+        self._cs = CubicSpline(u, P, axis=0, bc_type=bc)
+        self.dim = P.shape[1]
+
+    def evaluate(self, s):
+        s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
+        return self._cs(s), self._cs(s, 1), self._cs(s, 2)
+
+
+class Samples(Spline):
+    """Output values sampled in a CSV file: first column the sample time or parameter,
+    the others the values (one per output component), interpolated by a C² cubic
+    spline.
+
+    ``timing="law"``: the first column only orders the samples; it is normalized to
+    the path parameter ``s ∈ [0, 1]`` and the task's time law runs along it.
+    ``timing="time"``: the first column is the time since the start of the motion [s];
+    it must span exactly the motion duration and the time law is not used.
+    """
+
+    def __init__(self, table: np.ndarray, timing: str = "law", source: str | None = None) -> None:
+        T = np.asarray(table, dtype=float)
+        if T.ndim != 2 or T.shape[0] < 2 or T.shape[1] < 2:
+            raise ConfigError(f"got a table of shape {T.shape}", file=source,
+                              expected="at least 2 rows of (t, values...)")
+        if np.any(np.diff(T[:, 0]) <= 0):
+            raise ConfigError("the first column must increase strictly", file=source)
+        if timing not in ("law", "time"):
+            raise ConfigError(f"got {timing!r}", file=source, field="timing",
+                              expected="law or time")
+        super().__init__(T[:, 1:], bc="not-a-knot" if T.shape[0] < 4 else "natural",
+                         knots=T[:, 0])
+        self.timed = timing == "time"
+        self.t_span = float(T[-1, 0] - T[0, 0])
+        self.source = source
+
+    @classmethod
+    def from_csv(cls, path, timing: str = "law") -> Samples:
+        """Read ``path`` (comma-separated; lines starting with ``#`` and one header
+        line of non-numbers are skipped)."""
+        from pathlib import Path as FsPath
+
+        path = FsPath(path)
+        if not path.is_file():
+            raise ConfigError("CSV file not found", file=path)
+        rows = []
+        for i, line in enumerate(path.read_text(encoding="utf-8").splitlines()):
+            line = line.strip()
+            if not line or line.startswith("#"):
+                continue
+            try:
+                rows.append([float(x) for x in line.split(",")])
+            except ValueError:
+                if rows or i > 1:
+                    raise ConfigError(f"line {i + 1}: not numbers: {line!r}", file=path) from None
+        if len({len(r) for r in rows}) > 1:
+            raise ConfigError("rows have different numbers of columns", file=path)
+        return cls(np.array(rows), timing, source=str(path))
+
+
+PATH_TYPES: dict[str, type[Path]] = {"line": Line, "arc": Arc, "hold": Hold, "spline": Spline,
+                                     "csv": Samples}
 
 
 # ------------------------------------------------------------------- horizon
@@ -184,6 +315,12 @@ class Reference:
         self.law = law
         self.horizon = horizon
         self.dim = sum(p.dim for p in self.paths)
+        for i, p in enumerate(self.paths):
+            if getattr(p, "timed", False) and abs(p.t_span - horizon.motion) > 1e-9 * max(
+                    1.0, horizon.motion):
+                raise ConfigError(f"the samples span {p.t_span:g} s but the motion lasts "
+                                  f"{horizon.motion:g} s", file=getattr(p, "source", None),
+                                  field=f"paths[{i}]", expected="equal durations")
 
     def __call__(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(y_d, ẏ_d, ÿ_d)`` at times ``t`` [s], each (len(t), ny)."""
@@ -196,6 +333,14 @@ class Reference:
         dds = np.where(inside, dds, 0.0) / hz.motion**2
         ys, yds, ydds = [], [], []
         for p in self.paths:
+            if getattr(p, "timed", False):  # samples in time: no time law
+                sp_ = np.clip(tau, 0.0, 1.0)
+                dsp = np.where(inside, 1.0, 0.0) / hz.motion
+                pv, dp, ddp = p.evaluate(sp_)
+                ys.append(pv)
+                yds.append(dp * dsp[:, None])
+                ydds.append(ddp * dsp[:, None] ** 2)
+                continue
             pv, dp, ddp = p.evaluate(s)
             ys.append(pv)
             yds.append(dp * ds[:, None])

@@ -9,11 +9,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from pathlib import Path as FsPath
 
-from .config import Section, load_yaml
+import numpy as np
+
+from .config import Section, check_vector, load_yaml
 from .errors import ConfigError, UnknownNameError
 from .limits import Limits, Rest, parse_limits, parse_rest
 from .objectives import OBJECTIVES, ControlEffort, Objective, PassiveMotion
-from .paths import PATH_TYPES, Arc, Hold, Horizon, Line, Reference, time_law
+from .paths import PATH_TYPES, Arc, Arc3, Hold, Horizon, Line, Reference, Samples, Spline, time_law
 from .scheme import GeneralizedAlpha
 from .sqp import SQPOptions
 from .system import System
@@ -83,18 +85,55 @@ class Task:
         return task
 
 
-def _parse_path(sec: Section, dim: int):
+def _parse_path(sec: Section, dim: int, base: FsPath | None = None):
     kind = sec.string("type", choices=list(PATH_TYPES))
+    if kind == "spline":
+        sec.check_keys(["type", "points", "bc"])
+        raw = sec.raw("points")
+        if isinstance(raw, (str, bytes)) or not isinstance(raw, list) or len(raw) < 2:
+            raise sec.error("points", f"got {raw!r}", expected="a list of at least 2 points")
+        pts = [check_vector(p, sec.file, sec.field(f"points[{i}]"), size=dim)
+               for i, p in enumerate(raw)]
+        bc = sec.string("bc", "natural", choices=["natural", "not-a-knot"])
+        try:
+            return Spline(pts, bc=bc)
+        except ConfigError as exc:
+            raise sec.error("points", str(exc).split(": ", 1)[-1]) from None
+    if kind == "csv":
+        sec.check_keys(["type", "file", "timing"])
+        f = (base or FsPath(".")) / sec.string("file")
+        timing = sec.string("timing", "law", choices=["law", "time"])
+        samples = Samples.from_csv(f, timing)
+        if samples.dim != dim:
+            raise sec.error("file", f"{f} has {samples.dim} value column(s)",
+                            expected=f"{dim} (one per output component) after the t column")
+        return samples
     if kind == "line":
         sec.check_keys(["type", "start", "end"])
         return Line(tuple(sec.vector("start", size=dim)), tuple(sec.vector("end", size=dim)))
     if kind == "hold":
         sec.check_keys(["type", "point"])
         return Hold(tuple(sec.vector("point", size=dim)))
-    sec.check_keys(["type", "center", "radius", "start_angle", "end_angle"])
-    if dim != 2:
-        raise sec.error("type", f"an arc is planar but this output has {dim} component(s)",
-                        expected="a 2-component output")
+    sec.check_keys(["type", "center", "radius", "start_angle", "end_angle", "axes"])
+    if "axes" in sec or dim != 2:
+        if dim < 2 or "axes" not in sec:
+            raise sec.error("type", f"an arc in {dim} dimension(s) needs 'axes'",
+                            expected="a 2-component output, or 'axes: [e1, e2]' spanning the "
+                            "arc's plane")
+        raw = sec.raw("axes")
+        if not isinstance(raw, list) or len(raw) != 2:
+            raise sec.error("axes", f"got {raw!r}", expected="two vectors [e1, e2]")
+        e1, e2 = (check_vector(a, sec.file, sec.field(f"axes[{i}]"), size=dim)
+                  for i, a in enumerate(raw))
+        a1, a2 = np.asarray(e1), np.asarray(e2)
+        if np.linalg.norm(np.cross(a1, a2) if dim == 3 else
+                          a2 - (a2 @ a1) / max(a1 @ a1, 1e-300) * a1) <= 1e-9 * max(
+                              1e-300, float(np.linalg.norm(a1) * np.linalg.norm(a2))):
+            raise sec.error("axes", "the two axes are parallel or zero",
+                            expected="two independent vectors")
+        return Arc3(tuple(sec.vector("center", size=dim)),
+                    sec.number("radius", low=0.0, low_open=True), sec.number("start_angle"),
+                    sec.number("end_angle"), (tuple(e1), tuple(e2)))
     return Arc(tuple(sec.vector("center", size=2)), sec.number("radius", low=0.0, low_open=True),
                sec.number("start_angle"), sec.number("end_angle"))
 
@@ -146,7 +185,7 @@ def load_task(path: str | FsPath, system: System | None = None) -> Task:
         if out.name not in psec:
             raise psec.error(out.name, "no path for this output",
                              expected=f"a path for each output ({', '.join(system.output_names)})")
-        paths.append(_parse_path(psec.section(out.name), out.size))
+        paths.append(_parse_path(psec.section(out.name), out.size, path.parent))
     objectives: list[Objective] = []
     raw_obj = sec.raw("objective", [{"type": "passive_motion"}])
     if not isinstance(raw_obj, list) or not raw_obj:
