@@ -170,6 +170,8 @@ class NLP:
         if "clos" in self.row:
             rn[self.row["clos"]] = np.repeat(np.arange(self.N), self.m)
         rn[self.row["ga"]] = np.repeat(np.arange(self.N - 1), 3 * self.nv)
+        if "start_clos" in self.row:
+            rn[self.row["start_clos"]] = 0
         if "rest_start" in self.row:
             rn[self.row["rest_start"]] = 0
         if "rest_end" in self.row:
@@ -271,6 +273,11 @@ class NLP:
             r += N * self.m
         self.row["ga"] = slice(r, r + (N - 1) * 3 * nv)
         r += (N - 1) * 3 * nv
+        if self.m and self.options.consistent_start:
+            # consistent DAE start: the velocity-level closure B(q_1) v_1 = 0 (without it
+            # the generalized-alpha velocities drift off the constraint at O(h))
+            self.row["start_clos"] = slice(r, r + self.m)
+            r += self.m
         rest = getattr(self.problem, "rest", None)
         # rest rows: the velocities of the coordinates in self.rest_v vanish at node 1 / N
         self.rest_v = np.arange(nv) if rest is None or rest.coordinates == "all" \
@@ -322,6 +329,8 @@ class NLP:
                     dq[k] += sys.closure_force_derivative(qk, z["lam"][k])
         if m:
             c[self.row["clos"]] = PHI.ravel()
+            if "start_clos" in self.row:
+                c[self.row["start_clos"]] = BT[0].T @ z["v"][0]
         c[self.row["dyn"]] = R.ravel()
         c[self.row["servo"]] = (Y - self.y_des).ravel()
         c[self.row["ga"]] = self._ga_residual(z).ravel()
@@ -339,6 +348,13 @@ class NLP:
         if m:
             P.data[P.slices["dyn_lam"]] = BT.ravel()
             P.data[P.slices["clos_q"]] = BT.transpose(0, 2, 1).ravel()
+            if "start_clos" in self.row:
+                # ∂(B v)/∂q: row i is (∇²Φ_i v)ᵀ
+                q0, v0 = z["q"][0], z["v"][0]
+                eye = np.eye(m)
+                dBv = np.array([sys.closure_force_derivative(q0, eye[i]) @ v0 for i in range(m)])
+                P.data[P.slices["start_clos_v"]] = BT[0].T.ravel()
+                P.data[P.slices["start_clos_q"]] = dBv.ravel()
         if not self.euclidean:
             J0 = np.empty((N - 1, nv, nv))
             J1 = np.empty((N - 1, nv, nv))
@@ -395,6 +411,10 @@ class NLP:
             P.add("dyn_lam", rd[:, :, None], self.cols("lam", m)[:, None, :])
             rc = self.row["clos"].start + (ar(N)[:, None] * m + ar(m)[None, :])
             P.add("clos_q", rc[:, :, None], self.cols("q", nv)[:, None, :])
+            if "start_clos" in self.row:
+                r0 = self.row["start_clos"].start + ar(m)
+                P.add("start_clos_v", r0[:, None], self.cols("v", nv)[0][None, :])
+                P.add("start_clos_q", r0[:, None], self.cols("q", nv)[0][None, :])
         # generalized-alpha rows: (N-1, 3, nv)
         rg = self.row["ga"].start + (ar(N - 1)[:, None, None] * 3 * nv + ar(3)[None, :, None] * nv
                                      + ar(nv)[None, None, :])
