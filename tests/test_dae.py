@@ -179,3 +179,22 @@ def test_absolute_needs_plane(tmp_path):
 
 def test_assembly_error_type():
     assert issubclass(AssemblyError, ffplanner.FFPlannerError)
+
+
+@pytest.mark.parametrize("kind", ["point", "weld", "planar_point"])
+def test_closure_kinds_derivatives(kind):
+    """3-D point and 6-D weld closures: B and ∂(Bᵀλ)/∂q against finite differences."""
+    from ffplanner.closures import make_closure
+
+    base = ffplanner.System.from_file(ROOT / "robots" / "serial_cart" / "system.yaml")
+    c = make_closure("c", base.model, "tip", "arm1", kind, "xy")
+    s = ffplanner.System(base.model, base.actuated, base.passive, base.outputs[:1],
+                         gravity=np.zeros(3), plane="xy", closures=[c])
+    assert s.nlam == {"point": 3, "weld": 6, "planar_point": 2}[kind]
+    rng = np.random.default_rng(11)
+    q = rng.uniform(-1, 1, s.nq)
+    phi, B = s.closure(q)
+    assert np.allclose(B, _fd(lambda z: s.closure(z)[0], q), atol=1e-7)
+    lam = rng.normal(size=s.nlam)
+    H = s.closure_force_derivative(q, lam)
+    assert np.allclose(H, _fd(lambda z: s.closure(z)[1].T @ lam, q), atol=1e-5)
