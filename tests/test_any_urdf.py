@@ -140,3 +140,24 @@ def test_ur5_elastic_line_converges():
     assert np.ptp(r.beta) > 1e-3
     zd = r.meta["zero_dynamics"]
     assert zd is not None and zd["suggested_pre"] > 0
+
+
+def test_ur5_urdf_effort_limits_active():
+    """URDF effort limits (150 N m shoulders, 28 N m wrists) below the free solution's
+    peaks (at the last node, where the inverse has freedom): converges, all bounds hold
+    to 1e-9, J goes up."""
+    from dataclasses import replace
+
+    from ffplanner.limits import Limits
+
+    task = load_task(UR5 / "task.yaml").override(nodes=40)
+    free = plan(task)
+    eff = np.array([150.0, 150.0, 28.0, 28.0, 28.0])
+    assert np.any(np.abs(free.u).max(axis=0) > eff)
+    r = plan(replace(task, problem=replace(task.problem, limits=Limits(from_urdf=("effort",)))))
+    assert r.converged, r.status
+    over = np.abs(r.u) - eff
+    assert over.max() <= 1e-9 and r.residuals["max_bound_violation"] <= 1e-9
+    assert np.isclose(np.abs(r.u).max(axis=0), eff, atol=1e-6).any()   # active
+    assert r.objective > free.objective
+    assert r.residuals["max_servo_error"] <= 1e-9
