@@ -6,6 +6,7 @@ folder atomically (everything goes to a temporary folder that is renamed at the 
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -164,23 +165,17 @@ def _jsonable(obj: Any) -> Any:
     return obj
 
 
-def write_run(result: Result, out_dir: str | Path, extras=None, overwrite: bool = True) -> Path:
-    """Write the run folder ``out_dir`` atomically: ``result.npz``, ``summary.json``,
-    ``history.json`` and whatever ``extras(tmp_dir, result)`` adds (plots, playback).
-
-    The folder is built under a temporary name beside ``out_dir`` and renamed at the
-    end, so ``out_dir`` is either complete or absent (or, if it existed, unchanged).
-    """
+@contextlib.contextmanager
+def atomic_folder(out_dir: str | Path, overwrite: bool = True):
+    """Build a folder under a temporary name beside ``out_dir`` and rename it into place
+    when the ``with`` block succeeds, so ``out_dir`` is complete or absent (or, if it
+    existed, unchanged when the block fails). Yields the temporary folder."""
     out_dir = Path(out_dir)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    tmp.chmod(0o755)  # mkdtemp makes it private; a run folder is an ordinary folder
     try:
-        result.save(tmp / "result.npz")
-        (tmp / "summary.json").write_text(json.dumps(result.summary(), indent=2) + "\n")
-        (tmp / "history.json").write_text(
-            json.dumps([_jsonable(asdict(h)) for h in result.history], indent=1) + "\n")
-        if extras is not None:
-            extras(tmp, result)
+        yield tmp
         if out_dir.exists():
             if not overwrite:
                 raise FFPlannerError(f"{out_dir} exists")
@@ -195,4 +190,17 @@ def write_run(result: Result, out_dir: str | Path, extras=None, overwrite: bool 
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    return out_dir
+
+
+def write_run(result: Result, out_dir: str | Path, extras=None, overwrite: bool = True) -> Path:
+    """Write the run folder ``out_dir`` atomically (:func:`atomic_folder`): ``result.npz``,
+    ``summary.json``, ``history.json`` and whatever ``extras(tmp_dir, result)`` adds
+    (plots, playback)."""
+    with atomic_folder(out_dir, overwrite) as tmp:
+        result.save(tmp / "result.npz")
+        (tmp / "summary.json").write_text(json.dumps(result.summary(), indent=2) + "\n")
+        (tmp / "history.json").write_text(
+            json.dumps([_jsonable(asdict(h)) for h in result.history], indent=1) + "\n")
+        if extras is not None:
+            extras(tmp, result)
+    return Path(out_dir)

@@ -26,9 +26,6 @@ import itertools
 import json
 import logging
 import math
-import os
-import shutil
-import tempfile
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -330,12 +327,10 @@ def _label(row: dict[str, Any], names: list[str]) -> str:
 def write_sweep(out_dir: str | Path, sw: SweepResult, plot: bool = True,
                 case_folders: bool = True) -> Path:
     """Write the sweep folder atomically (see the module docstring)."""
-    from .result import _jsonable, write_run
+    from .result import _jsonable, atomic_folder, write_run
 
     out_dir = Path(out_dir)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
-    try:
+    with atomic_folder(out_dir) as tmp:
         cols = sw.columns()
         with open(tmp / "sweep.csv", "w", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=cols, restval="")
@@ -352,18 +347,6 @@ def write_sweep(out_dir: str | Path, sw: SweepResult, plot: bool = True,
                     write_run(res, tmp / "cases" / row["case"])
         if plot:
             plot_overlay(sw, tmp / "sweep.png")
-        if out_dir.exists():
-            old = out_dir.with_name(f".{out_dir.name}.old")
-            if old.exists():
-                shutil.rmtree(old)
-            os.replace(out_dir, old)
-            os.replace(tmp, out_dir)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return out_dir
 
 
