@@ -85,3 +85,33 @@ def urdf_path(name: str, *, file=None, field: str | None = None) -> Path:
     if name not in robots:
         raise UnknownNameError("robot", name, robots, file=file, field=field)
     return robots[name]
+
+
+def load_system(name: str, passive: dict[str, dict], outputs: dict[str, dict],
+                actuated: list[str] | None = None,
+                gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)):
+    """A :class:`ffplanner.system.System` for robot ``name`` with an overlay given in
+    Python (the same fields as ``system.yaml``).
+
+    Args:
+        name: robot name (:func:`available`).
+        passive: ``{joint: {stiffness: c, damping: d, rest: q0}}``.
+        outputs: ``{name: {frame: ..., components: [...], kind: ..., reference_rpy: ...}}``.
+        actuated: actuated joints (default: every joint not passive, in model order).
+        gravity: [m/s²].
+
+    Example::
+
+        load_system("ur5", {"elbow_joint": {"stiffness": 300.0, "damping": 2.0}},
+                    {"tool": {"frame": "tool0", "components": ["x", "y", "z"]}})
+    """
+    from .system import System, _build_model
+
+    urdf = urdf_path(name)
+    if actuated is None:
+        model = _build_model(urdf)
+        actuated = [model.names[i] for i in range(1, model.njoints) if model.names[i] not in passive]
+    data = {"name": name, "robot": name, "gravity": list(gravity), "actuated": list(actuated),
+            "passive": {k: dict(v or {}) for k, v in passive.items()},
+            "outputs": {k: dict(v) for k, v in outputs.items()}}
+    return System.from_dict(data, Path(f"<robot {name}>"))

@@ -437,7 +437,14 @@ class System:
     def from_file(cls, path: str | Path) -> System:
         """Load ``system.yaml`` (and the URDF it names, relative to the file)."""
         path = Path(path)
-        sec = Section(load_yaml(path), path)
+        return cls.from_dict(load_yaml(path), path)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], path: str | Path) -> System:
+        """Build from the content of a system file; relative paths are resolved against
+        ``path``'s folder and errors name ``path``."""
+        path = Path(path)
+        sec = Section(data, path)
         sec.check_keys(["name", "urdf", "robot", "gravity", "plane", "actuated", "passive",
                         "outputs", "package_dirs", "closures"])
         package_dirs = [str((path.parent / p).resolve()) for p in sec.strings("package_dirs", [])]

@@ -161,3 +161,45 @@ def test_ur5_urdf_effort_limits_active():
     assert np.isclose(np.abs(r.u).max(axis=0), eff, atol=1e-6).any()   # active
     assert r.objective > free.objective
     assert r.residuals["max_servo_error"] <= 1e-9
+
+
+ANY = [
+    ("ur5", "elbow_joint", "tool0"),
+    ("panda", "panda_joint4", "panda_hand"),
+    ("double_pendulum_continuous", "joint2", "link2"),   # nq = 4, nv = 2
+]
+
+
+@pytest.mark.parametrize("name, passive, frame", ANY)
+def test_any_robot_derivatives_on_manifold(name, passive, frame):
+    """Robots nobody prepared: one passive elastic joint, position + orientation output;
+    dynamics and output derivatives match central differences (perturbing q with
+    pin.integrate) at seeded random states."""
+    s = robots.load_system(name, {passive: {"stiffness": 80.0, "damping": 0.5, "rest": 0.3}},
+                           {"p": {"frame": frame, "components": ["x", "z"]},
+                            "r": {"frame": frame, "kind": "orientation",
+                                  "components": ["x", "y", "z"],
+                                  "reference_rpy": [0.1, -0.2, 0.3]}})
+    assert s.passive[0].name == passive and s.nu == s.nv - 1
+    rng = np.random.default_rng(11)
+    np.random.seed(11)
+    lo = np.maximum(s.model.lowerPositionLimit, -2.0)
+    hi = np.minimum(s.model.upperPositionLimit, 2.0)
+    q = pin.randomConfiguration(s.model, lo, hi)
+    v, a, u = (rng.standard_normal(s.nv), rng.standard_normal(s.nv), rng.standard_normal(s.nu))
+    dq, dv, M = s.dynamics_derivatives(q, v, a)
+    _, J = s.output_and_jacobian(q)
+    eps = 1e-6
+    for j in range(s.nv):
+        e = np.zeros(s.nv)
+        e[j] = eps
+        qp, qm = pin.integrate(s.model, q, e), pin.integrate(s.model, q, -e)
+        fq = (s.dynamics(qp, v, a, u) - s.dynamics(qm, v, a, u)) / (2 * eps)
+        fv = (s.dynamics(q, v + e, a, u) - s.dynamics(q, v - e, a, u)) / (2 * eps)
+        fa = (s.dynamics(q, v, a + e, u) - s.dynamics(q, v, a - e, u)) / (2 * eps)
+        fy = (s.output(qp) - s.output(qm)) / (2 * eps)
+        scale = max(1.0, float(np.abs(fq).max()))
+        assert np.allclose(dq[:, j], fq, atol=1e-6 * scale)
+        assert np.allclose(dv[:, j], fv, atol=1e-6 * scale)
+        assert np.allclose(M[:, j], fa, atol=1e-6 * scale)
+        assert np.allclose(J[:, j], fy, atol=1e-7)
