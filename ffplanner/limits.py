@@ -195,6 +195,13 @@ class InequalityRows:
     upper: np.ndarray
     labels: list[tuple[str, str, int]] = field(default_factory=list)
     bounds: list[Bound] = field(default_factory=list)
+    C_store: sp.csc_matrix | None = None
+
+    @property
+    def store_matrix(self) -> sp.csc_matrix:
+        """The same rows over the *stored* iterate (``q`` with ``nq`` entries per node):
+        ``C_store x`` are the bounded values; equal to ``C`` when ``nq = nv``."""
+        return self.C if self.C_store is None else self.C_store
 
     @property
     def n_in(self) -> int:
@@ -202,48 +209,48 @@ class InequalityRows:
 
 
 def inequality_rows(nlp, limits: Limits | None) -> InequalityRows:
-    """Build the inequality rows of ``limits`` for the transcription ``nlp``.
-
-    Raises:
-        ConfigError: limits on a model with ``nq ≠ nv`` (the SQP evaluates ``C x`` on
-            the stored iterate, which only matches the tangent layout when nq = nv).
-    """
+    """Build the inequality rows of ``limits`` for the transcription ``nlp``: ``C`` over
+    the tangent step (the QP) and ``C_store`` over the stored iterate (bounded values;
+    they differ when ``nq ≠ nv``). Position bounds exist for 1-DOF joints with ``nq = 1``
+    only, so every bounded value is linear in the stored iterate."""
     n = nlp.n
-    empty = InequalityRows(sp.csc_matrix((0, n)), np.zeros(0), np.zeros(0))
+    empty = InequalityRows(sp.csc_matrix((0, n)), np.zeros(0), np.zeros(0),
+                           C_store=sp.csc_matrix((0, nlp.n_store)))
     if limits is None or limits.empty:
         return empty
     sys_ = nlp.system
     bounds = limits.resolve(sys_)
     if not bounds:
         return empty
-    if not nlp.euclidean:
-        raise ConfigError("inequality limits are not supported yet on models with "
-                          f"nq = {sys_.nq} != nv = {sys_.nv} (continuous joints, floating "
-                          "bases)", field="limits")
     model = sys_.model
-    cols, lo, hi, labels = [], [], [], []
+    cols, scols, lo, hi, labels = [], [], [], [], []
     for b in bounds:
+        block = _BLOCK[b.kind]
         if b.kind == "effort":
-            idx = sys_.actuated.index(b.name)
+            idx = sidx = sys_.actuated.index(b.name)
         else:
-            idx = model.joints[model.getJointId(b.name)].idx_v
+            jm = model.joints[model.getJointId(b.name)]
+            idx = jm.idx_v
+            sidx = jm.idx_q if b.kind == "position" else jm.idx_v
         nodes = np.arange(nlp.N)
         if b.during is not None:
             tol = 1e-9 * max(1.0, float(nlp.t[-1]))
             nodes = nodes[(nlp.t >= b.during[0] - tol) & (nlp.t <= b.during[1] + tol)]
-        c = nlp.cols(_BLOCK[b.kind], idx + 1)[nodes, idx]
-        cols.append(c)
+        cols.append(nlp.cols(block, idx + 1)[nodes, idx])
+        scols.append(nodes * nlp.nxs + nlp.soff[block] + sidx)
         lo.append(np.full(len(nodes), b.lower))
         hi.append(np.full(len(nodes), b.upper))
         labels += [(b.kind, b.name, int(k)) for k in nodes]
     colv = np.concatenate(cols)
     m = len(colv)
     C = sp.csc_matrix((np.ones(m), (np.arange(m), colv)), shape=(m, n))
+    C_store = sp.csc_matrix((np.ones(m), (np.arange(m), np.concatenate(scols))),
+                            shape=(m, nlp.n_store))
     # ProxSuite wants finite numbers; ±1e20 acts as "no bound"
     lower = np.maximum(np.concatenate(lo), -1e20)
     upper = np.minimum(np.concatenate(hi), 1e20)
     _log.debug("%d inequality rows from %d bounds", m, len(bounds))
-    return InequalityRows(C, lower, upper, labels, bounds)
+    return InequalityRows(C, lower, upper, labels, bounds, C_store)
 
 
 def parse_limits(sec: Section, system) -> Limits:
@@ -309,8 +316,8 @@ def parse_rest(raw: Any, file: Any) -> Rest:
 
 
 def violation(rows: InequalityRows, x: np.ndarray) -> float:
-    """Largest bound violation of the (Euclidean) iterate ``x``; 0 when none."""
+    """Largest bound violation of the stored iterate ``x``; 0 when none."""
     if rows.n_in == 0:
         return 0.0
-    Cx = rows.C @ x
+    Cx = rows.store_matrix @ x
     return float(max(np.max(rows.lower - Cx, initial=0.0), np.max(Cx - rows.upper, initial=0.0)))

@@ -39,7 +39,7 @@ def _bound_violation(nlp: NLP, x: np.ndarray) -> float:
     from .limits import violation
 
     rows = getattr(nlp, "inequalities", None)
-    return violation(rows, x) if rows is not None and nlp.euclidean else 0.0
+    return violation(rows, x) if rows is not None else 0.0
 
 
 def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:

@@ -136,6 +136,7 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
     x = np.asarray(x0, dtype=float).copy()
     n, n_eq = nlp.n, nlp.n_eq
     C, lo, up = nlp.C, nlp.lower, nlp.upper
+    Cs = getattr(nlp, "C_store", C)  # C x on the stored iterate (differs when nq != nv)
     n_in = C.shape[0]
     y = np.zeros(n_eq)
     z = np.zeros(n_in)
@@ -150,7 +151,7 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
     def in_viol(xv):
         if n_in == 0:
             return 0.0
-        Cx = C @ xv
+        Cx = Cs @ xv
         return float(max(np.max(lo - Cx, initial=0.0), np.max(Cx - up, initial=0.0)))
 
     te = time.perf_counter()
@@ -195,8 +196,8 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
                 qp = ProxSuiteQP(n, n_eq, n_in, opts.qp_eps_abs, opts.qp_mu_eq, opts.qp_max_iter)
             else:
                 qp = KKTQP(nlp.var_node, nlp.row_node)
-        sol = qp.solve(H, g, Jc, -c, C, lo - C @ x if n_in else None,
-                       up - C @ x if n_in else None,
+        sol = qp.solve(H, g, Jc, -c, C, lo - Cs @ x if n_in else None,
+                       up - Cs @ x if n_in else None,
                        eps_abs=min(opts.qp_eps_abs, max(opts.qp_eps_min, 0.01 * viol)))
         last_qp = sol.time_s
         qp_time += last_qp
@@ -240,8 +241,8 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
                 # second-order correction (Nocedal & Wright §18.3): the full step is
                 # rejected by the curvature of c (Maratos effect); project it back with
                 # min-norm δ, ∇c δ = −c(x + d), and try x + d + δ
-                soc = qp.solve(H, np.zeros(n), Jc, -c_new, C, lo - C @ x if n_in else None,
-                               up - C @ x if n_in else None, eps_abs=opts.qp_eps_abs)
+                soc = qp.solve(H, np.zeros(n), Jc, -c_new, C, lo - Cs @ x if n_in else None,
+                               up - Cs @ x if n_in else None, eps_abs=opts.qp_eps_abs)
                 if soc.status == "solved":
                     x_soc = nlp.retract(x, d + soc.d, 1.0)
                     f_soc = nlp.objective(x_soc)

@@ -151,6 +151,7 @@ class NLP:
         self.inequalities = inequality_rows(self, getattr(problem, "limits", None))
         self.n_in = self.inequalities.n_in
         self.C = self.inequalities.C
+        self.C_store = self.inequalities.store_matrix
         self.lower = self.inequalities.lower
         self.upper = self.inequalities.upper
 

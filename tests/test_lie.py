@@ -113,3 +113,28 @@ def test_continuous_model_solves_like_revolute():
     beta = np.arctan2(cont.q[:, jm.idx_q + 1], cont.q[:, jm.idx_q])
     assert np.allclose(beta, rev.q[:, 3], atol=1e-8)
     assert np.allclose(cont.u, rev.u, atol=1e-6 * np.abs(rev.u).max())
+
+
+def test_limits_on_continuous_model_match_revolute():
+    """Effort, velocity and (revolute-joint) position limits on the nq != nv model: the
+    rows act on the stored iterate through C_store, the QP on the tangent step through C;
+    same result as on the revolute model."""
+    from dataclasses import replace as _replace
+
+    from ffplanner.limits import Bound, Limits
+
+    lim = Limits((Bound("effort", "joint2", -0.02, 0.02, during=(0.0, 0.05)),
+                  Bound("velocity", "joint3", -50.0, 50.0),
+                  Bound("position", "cart_x", -1.2, 1.2)))
+    out = []
+    for f in (CONT, REV):
+        task = load_task(f).override(nodes=50)
+        out.append(plan(_replace(task, problem=_replace(task.problem, limits=lim))))
+    cont, rev = out
+    assert cont.converged and rev.converged
+    assert cont.objective == pytest.approx(rev.objective, rel=1e-9)
+    assert cont.residuals["max_bound_violation"] <= 1e-9
+    mask = cont.t <= 0.05
+    assert np.abs(cont.u[mask, 2]).max() == pytest.approx(0.02, abs=1e-9)   # active
+    with pytest.raises(Exception, match="nq = 2"):
+        Limits((Bound("position", "joint3", -1.0, 1.0),)).resolve(load_task(CONT).problem.system)
