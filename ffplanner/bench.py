@@ -289,8 +289,10 @@ def _callbacks(ca, nlp):
         return [c, ca.DM(spJ, csc_values(Jc, J0))]
 
     def hess_lag(x, p, lam_f, lam_g):
-        # ffplanner's H is ∇²f (+ yᵀ∇²c when exact); IPOPT weights the objective by lam_f
-        H = nlp.lagrangian_hessian(x, lam_g / max(float(lam_f[0]), 1e-300)) * float(lam_f[0])
+        # ffplanner's H is ∇²(f + yᵀc) (constraint curvature only when exact); IPOPT wants
+        # ∇²(σ f + λᵀc) = σ ∇²(f + (λ/σ)ᵀc); σ = 0 (restoration) is taken as a tiny σ
+        sigma = max(float(lam_f[0]), 1e-12)
+        H = nlp.lagrangian_hessian(x, lam_g / sigma) * sigma
         return [ca.DM(spH, csc_values(sp.triu(H), H0))]
 
     def jac_f(x, p, out):
