@@ -41,6 +41,8 @@ class Output:
         components: axes selected, e.g. ``("x", "y")``.
         kind: ``"position"`` or ``"orientation"``.
         reference: ``R_ref`` row-major (9 numbers) for orientation outputs.
+        relative_to: another frame (``relative_id`` its index): the position
+            ``R_rᵀ (p_f − p_r)`` in that frame, or the orientation ``log3(R_refᵀ R_rᵀ R_f)``.
     """
 
     name: str
@@ -49,6 +51,14 @@ class Output:
     components: tuple[str, ...]
     kind: str = "position"
     reference: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+    relative_to: str | None = None
+    relative_id: int = -1
+
+    @property
+    def plain(self) -> bool:
+        """A world-frame position (Pinocchio's kinematic Hessians and classical
+        accelerations apply directly)."""
+        return self.kind == "position" and self.relative_to is None
 
     @property
     def reference_matrix(self) -> np.ndarray:
@@ -323,6 +333,8 @@ class System:
     def _out_value(self, o: Output) -> np.ndarray:
         """One output's value from ``data.oMf`` (kinematics done)."""
         M = self.data.oMf[o.frame_id]
+        if o.relative_to is not None:
+            M = self.data.oMf[o.relative_id].actInv(M)
         if o.kind == "position":
             return M.translation[o.rows]
         return pin.log3(o.reference_matrix.T @ M.rotation)[o.rows]
@@ -332,12 +344,27 @@ class System:
 
         Orientation: ``y = log3(R_refᵀ R)``, ``∂y/∂q = Jlog3(R_refᵀ R) J_ω,local``.
         """
-        if o.kind == "position":
+        if o.plain:
             return pin.getFrameJacobian(self.model, self.data, o.frame_id,
                                         pin.LOCAL_WORLD_ALIGNED)[o.rows]
-        E = o.reference_matrix.T @ self.data.oMf[o.frame_id].rotation
-        Jl = pin.getFrameJacobian(self.model, self.data, o.frame_id, pin.LOCAL)[3:]
-        return (pin.Jlog3(E) @ Jl)[o.rows]
+        if o.relative_to is None:
+            E = o.reference_matrix.T @ self.data.oMf[o.frame_id].rotation
+            Jl = pin.getFrameJacobian(self.model, self.data, o.frame_id, pin.LOCAL)[3:]
+            return (pin.Jlog3(E) @ Jl)[o.rows]
+        Mr, Mf = self.data.oMf[o.relative_id], self.data.oMf[o.frame_id]
+        Rr = Mr.rotation
+        if o.kind == "position":
+            # d/dt R_rᵀ (p_f − p_r) = R_rᵀ (v_f − v_r) + [p]× ω_r,local
+            Jf = pin.getFrameJacobian(self.model, self.data, o.frame_id, pin.LOCAL_WORLD_ALIGNED)
+            Jr = pin.getFrameJacobian(self.model, self.data, o.relative_id,
+                                      pin.LOCAL_WORLD_ALIGNED)
+            p = Rr.T @ (Mf.translation - Mr.translation)
+            return (Rr.T @ (Jf[:3] - Jr[:3]) + pin.skew(p) @ (Rr.T @ Jr[3:]))[o.rows]
+        # R = R_rᵀ R_f: body angular velocity ω_f,local − Rᵀ ω_r,local
+        R = Rr.T @ Mf.rotation
+        Jf = pin.getFrameJacobian(self.model, self.data, o.frame_id, pin.LOCAL)[3:]
+        Jr = pin.getFrameJacobian(self.model, self.data, o.relative_id, pin.LOCAL)[3:]
+        return (pin.Jlog3(o.reference_matrix.T @ R) @ (Jf - R.T @ Jr))[o.rows]
 
     def output(self, q: np.ndarray) -> np.ndarray:
         """Output vector ``y(q)`` [m for positions, rad for orientations], shape (ny,)."""
@@ -360,9 +387,9 @@ class System:
         return y, J
 
     def output_hessian(self, q: np.ndarray, w: np.ndarray, step: float = 1e-6) -> np.ndarray:
-        """``Σ_i w_i ∂²y_i/∂q²``, shape (nv, nv): position rows from Pinocchio's kinematic
-        Hessians; orientation rows by central differences of their analytic Jacobian
-        along each tangent direction (``pin.integrate``)."""
+        """``Σ_i w_i ∂²y_i/∂q²``, shape (nv, nv): world-position rows from Pinocchio's
+        kinematic Hessians; orientation and relative rows by central differences of their
+        analytic Jacobian along each tangent direction (``pin.integrate``)."""
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
         pin.computeJointKinematicHessians(self.model, self.data, q)
@@ -370,7 +397,7 @@ class System:
         i = 0
         w_rot = np.zeros(self.ny)
         for o in self.outputs:
-            if o.kind != "position":
+            if not o.plain:
                 w_rot[i:i + o.size] = w[i:i + o.size]
                 i += o.size
                 continue
@@ -397,11 +424,15 @@ class System:
         pin.updateFramePlacements(self.model, self.data)
         out = []
         rot = []
+        generic = []
         for o in self.outputs:
-            if o.kind == "position":
+            if o.plain:
                 acc = pin.getFrameClassicalAcceleration(self.model, self.data, o.frame_id,
                                                         pin.LOCAL_WORLD_ALIGNED)
                 out.append(acc.linear[o.rows])
+            elif o.relative_to is not None:  # d/dt(J) v by a central difference along v
+                out.append(np.zeros(o.size))
+                generic.append((len(out) - 1, o))
             else:
                 E = o.reference_matrix.T @ self.data.oMf[o.frame_id].rotation
                 om = pin.getFrameVelocity(self.model, self.data, o.frame_id, pin.LOCAL).angular
@@ -415,6 +446,14 @@ class System:
                 self._kinematics(qs)
                 jl.append(pin.Jlog3(o.reference_matrix.T @ self.data.oMf[o.frame_id].rotation))
             out[idx] = out[idx] + (((jl[0] - jl[1]) / (2 * step)) @ om)[o.rows]
+        for idx, o in generic:
+            jv = []
+            for sgn in (1.0, -1.0):
+                pin.computeJointJacobians(self.model, self.data,
+                                          pin.integrate(self.model, q, sgn * step * v))
+                pin.updateFramePlacements(self.model, self.data)
+                jv.append(self._out_jacobian(o) @ v)
+            out[idx] = (jv[0] - jv[1]) / (2 * step)
         return np.concatenate(out) if out else np.zeros(0)
 
     def with_actuated(self, joints: list[str]) -> System:
@@ -489,7 +528,7 @@ class System:
             raise osec.error(None, "no outputs defined", expected="at least one named output")
         for oname in osec.keys():
             o = osec.section(oname)
-            o.check_keys(["frame", "components", "kind", "reference_rpy"])
+            o.check_keys(["frame", "components", "kind", "reference_rpy", "relative_to"])
             frame = o.string("frame")
             if not model.existFrame(frame):
                 raise UnknownNameError("frame", frame, frames, file=path, field=o.field("frame"))
@@ -503,8 +542,13 @@ class System:
                 if kind != "orientation":
                     raise o.error("reference_rpy", "only orientation outputs have a reference")
                 ref = pin.rpy.rpyToMatrix(*o.vector("reference_rpy", size=3))
+            rel = o.string("relative_to") if "relative_to" in o else None
+            if rel is not None and not model.existFrame(rel):
+                raise UnknownNameError("frame", rel, frames, file=path,
+                                       field=o.field("relative_to"))
             outputs.append(Output(oname, frame, model.getFrameId(frame), tuple(comps), kind,
-                                  tuple(float(x) for x in ref.ravel())))
+                                  tuple(float(x) for x in ref.ravel()), rel,
+                                  model.getFrameId(rel) if rel is not None else -1))
         closures = _parse_closures(sec, model, plane, path)
         return cls(model, actuated, passive, outputs, gravity=gravity, plane=plane,
                    name=sec.string("name", path.parent.name), source=path, urdf=str(urdf),

@@ -203,3 +203,47 @@ def test_any_robot_derivatives_on_manifold(name, passive, frame):
         assert np.allclose(dv[:, j], fv, atol=1e-6 * scale)
         assert np.allclose(M[:, j], fa, atol=1e-6 * scale)
         assert np.allclose(J[:, j], fy, atol=1e-7)
+
+
+@pytest.fixture(scope="module")
+def ur5_rel():
+    return robots.load_system(
+        "ur5", {"elbow_joint": {"stiffness": 300.0}},
+        {"p": {"frame": "tool0", "components": ["x", "y", "z"], "relative_to": "forearm_link"},
+         "r": {"frame": "tool0", "kind": "orientation", "components": ["x", "y", "z"],
+               "relative_to": "upper_arm_link", "reference_rpy": [0.2, 0.1, -0.3]}})
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_relative_outputs_fd(ur5_rel, seed):
+    s = ur5_rel
+    np.random.seed(seed)
+    rng = np.random.default_rng(seed)
+    q = pin.randomConfiguration(s.model, -np.ones(6) * 2.5, np.ones(6) * 2.5)
+    y, J = s.output_and_jacobian(q)
+    Mr = s.data.oMf[s.model.getFrameId("forearm_link")]
+    Mf = s.data.oMf[s.model.getFrameId("tool0")]
+    assert np.allclose(y[:3], Mr.actInv(Mf).translation)
+    Ru = s.data.oMf[s.model.getFrameId("upper_arm_link")].rotation
+    assert np.allclose(y[3:], pin.log3(s.outputs[1].reference_matrix.T @ Ru.T @ Mf.rotation))
+    eps = 1e-6
+    w = rng.standard_normal(s.ny)
+    H = s.output_hessian(q, w)
+    for j in range(s.nv):
+        e = np.zeros(s.nv)
+        e[j] = eps
+        qp, qm = pin.integrate(s.model, q, e), pin.integrate(s.model, q, -e)
+        assert np.allclose(J[:, j], (s.output(qp) - s.output(qm)) / (2 * eps), atol=1e-7)
+        hj = (w @ s.output_jacobian(qp) - w @ s.output_jacobian(qm)) / (2 * eps)
+        assert np.allclose(H[:, j], hj, atol=1e-5)
+    v = rng.standard_normal(s.nv)
+    h = 1e-3
+    fd = (s.output(q + h * v) - 2 * s.output(q) + s.output(q - h * v)) / h**2
+    assert np.allclose(s.frame_velocity_drift(q, v), fd, atol=1e-5)
+
+
+def test_relative_to_unknown_frame(tmp_path):
+    p = _overlay(tmp_path, BASE.replace("components: [x, y, z]}",
+                                        "components: [x, y, z], relative_to: nowhere}"))
+    with pytest.raises(UnknownNameError, match="nowhere"):
+        System.from_file(p)
