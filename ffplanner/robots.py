@@ -89,7 +89,7 @@ def urdf_path(name: str, *, file=None, field: str | None = None) -> Path:
 
 def load_system(name: str, passive: dict[str, dict], outputs: dict[str, dict],
                 actuated: list[str] | None = None,
-                gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)):
+                gravity: tuple[float, float, float] = (0.0, 0.0, -9.81), base: str = "fixed"):
     """A :class:`ffplanner.system.System` for robot ``name`` with an overlay given in
     Python (the same fields as ``system.yaml``).
 
@@ -99,6 +99,8 @@ def load_system(name: str, passive: dict[str, dict], outputs: dict[str, dict],
         outputs: ``{name: {frame: ..., components: [...], kind: ..., reference_rpy: ...}}``.
         actuated: actuated joints (default: every joint not passive, in model order).
         gravity: [m/s²].
+        base: ``"fixed"``, ``"free-flyer"`` or ``"planar"`` (a root joint named ``base``;
+            list it in ``passive`` for a floating machine).
 
     Example::
 
@@ -109,9 +111,10 @@ def load_system(name: str, passive: dict[str, dict], outputs: dict[str, dict],
 
     urdf = urdf_path(name)
     if actuated is None:
-        model = _build_model(urdf)
+        model = _build_model(urdf, base=base)
         actuated = [model.names[i] for i in range(1, model.njoints) if model.names[i] not in passive]
     data = {"name": name, "robot": name, "gravity": list(gravity), "actuated": list(actuated),
+            "base": base,
             "passive": {k: dict(v or {}) for k, v in passive.items()},
             "outputs": {k: dict(v) for k, v in outputs.items()}}
     return System.from_dict(data, Path(f"<robot {name}>"))

@@ -118,10 +118,21 @@ def _validate_urdf(path: Path) -> None:
         raise ModelError(f"malformed URDF: {type(exc).__name__}: {exc}", file=path) from None
 
 
-def _build_model(urdf: Path, package_dirs: list[str] | None = None) -> pin.Model:
+#: root joints a system file may put under the URDF's root link (``base:``)
+BASES = ("fixed", "free-flyer", "planar")
+
+
+def _build_model(urdf: Path, package_dirs: list[str] | None = None,
+                 base: str = "fixed") -> pin.Model:
+    """The Pinocchio model of ``urdf``; ``base`` adds a root joint named ``base``:
+    ``"free-flyer"`` (nq = 7, nv = 6: position + unit quaternion) or ``"planar"``
+    (nq = 4, nv = 3: x, y, cos θ, sin θ, in the x-y plane)."""
     _validate_urdf(urdf)
     try:
-        return pin.buildModelFromUrdf(str(urdf))
+        if base == "fixed":
+            return pin.buildModelFromUrdf(str(urdf))
+        root = pin.JointModelFreeFlyer() if base == "free-flyer" else pin.JointModelPlanar()
+        return pin.buildModelFromUrdf(str(urdf), root, "base")
     except Exception as exc:
         raise ModelError(f"Pinocchio cannot build the model: {exc}", file=urdf) from None
 
@@ -202,6 +213,10 @@ class System:
                 self.q_rest[jm.idx_q:jm.idx_q + jm.nq] = p.rest
             elif jm.nq == 2 and jm.nv == 1:  # continuous joint: (cos, sin)
                 self.q_rest[jm.idx_q:jm.idx_q + 2] = (math.cos(p.rest), math.sin(p.rest))
+            elif p.rest != 0.0:  # free-flyer / planar: rest = neutral configuration
+                raise ConfigError(f"joint '{p.name}' has nq = {jm.nq}, nv = {jm.nv}: its rest "
+                                  "is the neutral configuration", file=source,
+                                  field=f"passive.{p.name}.rest", expected="no 'rest' (or 0)")
         self.passive_v = np.array([self.model.joints[self.model.getJointId(p.name)].idx_v
                                    for p in self.passive], dtype=int)
         self.actuated_v = np.array([self.model.joints[self.model.getJointId(j)].idx_v
@@ -485,7 +500,7 @@ class System:
         path = Path(path)
         sec = Section(data, path)
         sec.check_keys(["name", "urdf", "robot", "gravity", "plane", "actuated", "passive",
-                        "outputs", "package_dirs", "closures"])
+                        "outputs", "package_dirs", "closures", "base"])
         package_dirs = [str((path.parent / p).resolve()) for p in sec.strings("package_dirs", [])]
         if "robot" in sec:  # a robot by name from example-robot-data (ffplanner.robots)
             if "urdf" in sec:
@@ -498,7 +513,8 @@ class System:
             urdf_rel = sec.string("urdf")
             urdf = (path.parent / urdf_rel).resolve()
         try:
-            model = _build_model(urdf, package_dirs)
+            model = _build_model(urdf, package_dirs,
+                                 sec.string("base", "fixed", choices=list(BASES)))
         except ModelError as exc:
             raise ModelError(f"{exc} (named by field 'urdf' of {path})", file=None) from None
         gravity = np.array(sec.vector("gravity", [0.0, 0.0, -9.81], size=3))

@@ -182,13 +182,18 @@ def check_horizon(nlp, x0: np.ndarray, n_time_constants: float = 5.0,
     hz = nlp.horizon
     for phase, chosen, want, zd in (("pre", hz.pre, adv.pre, adv.start),
                                     ("post", hz.post, adv.post, adv.end)):
-        if chosen < warn_below * want:
+        if not math.isfinite(want):
+            _log.warning("the zero dynamics at the %s has marginal eigenvalues (no decay: "
+                         "undamped or free-floating internal motion): no %s-actuation length "
+                         "makes the neglected part decay", "start" if phase == "pre" else "end",
+                         phase)
+        elif chosen < warn_below * want:
             _log.warning(
                 "%s-actuation of %.3g s is short: the zero dynamics at the %s has "
                 "eigenvalues %s 1/s; %g time constants give %.3g s (the neglected part "
                 "decays only to ~%.1f %%)", phase, chosen, "start" if phase == "pre" else "end",
                 np.array2string(zd.eigenvalues, precision=3), n_time_constants, want,
-                100 * math.exp(-chosen / (want / n_time_constants)) if math.isfinite(want) else 100.0)
+                100 * math.exp(-chosen / (want / n_time_constants)))
     _log.info("zero dynamics: start %s, end %s 1/s; suggested pre %.3g s, post %.3g s",
               np.array2string(adv.start.eigenvalues, precision=3),
               np.array2string(adv.end.eigenvalues, precision=3), adv.pre, adv.post)

@@ -247,3 +247,14 @@ def test_relative_to_unknown_frame(tmp_path):
                                         "components: [x, y, z], relative_to: nowhere}"))
     with pytest.raises(UnknownNameError, match="nowhere"):
         System.from_file(p)
+
+
+def test_bad_base(tmp_path):
+    p = _overlay(tmp_path, BASE + "base: wobbly\n")
+    with pytest.raises(ConfigError, match="free-flyer"):
+        System.from_file(p)
+    p = _overlay(tmp_path, BASE.replace("actuated: [", "actuated: [elbow_joint, ").replace(
+        "passive: {elbow_joint: {stiffness: 300.0}}", "passive: {base: {rest: 0.5}}")
+        + "base: free-flyer\n")
+    with pytest.raises(ConfigError, match="passive.base.rest"):
+        System.from_file(p)

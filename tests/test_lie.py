@@ -138,3 +138,46 @@ def test_limits_on_continuous_model_match_revolute():
     assert np.abs(cont.u[mask, 2]).max() == pytest.approx(0.02, abs=1e-9)   # active
     with pytest.raises(Exception, match="nq = 2"):
         Limits((Bound("position", "joint3", -1.0, 1.0),)).resolve(load_task(CONT).problem.system)
+
+
+@pytest.mark.parametrize("base, nq, nv", [("free-flyer", 13, 12), ("planar", 10, 9)])
+def test_floating_base_derivatives_on_manifold(base, nq, nv):
+    """UR5 on a passive floating base (a space robot, gravity off), tool pose as output:
+    dynamics derivatives and the transcription's constraint Jacobian against central
+    differences along pin.integrate / retract."""
+    from ffplanner import robots
+    from ffplanner.paths import Hold, Horizon, Quintic, Reference
+    from ffplanner.problem import Problem
+
+    s = robots.load_system("ur5", {"base": {}},
+                           {"p": {"frame": "tool0", "components": ["x", "y", "z"]},
+                            "r": {"frame": "tool0", "kind": "orientation",
+                                  "components": ["x", "y", "z"]}},
+                           gravity=(0.0, 0.0, 0.0), base=base)
+    assert (s.nq, s.nv, s.nu) == (nq, nv, 6)
+    np.random.seed(5)
+    rng = np.random.default_rng(5)
+    lo, hi = -np.ones(s.nq), np.ones(s.nq)
+    q = pin.randomConfiguration(s.model, lo, hi)
+    v, a, u = rng.standard_normal(nv), rng.standard_normal(nv), rng.standard_normal(6)
+    dq, dv, _ = s.dynamics_derivatives(q, v, a)
+    eps = 1e-6
+    for j in range(nv):
+        e = np.zeros(nv)
+        e[j] = eps
+        fq = (s.dynamics(pin.integrate(s.model, q, e), v, a, u)
+              - s.dynamics(pin.integrate(s.model, q, -e), v, a, u)) / (2 * eps)
+        assert np.allclose(dq[:, j], fq, atol=1e-6 * max(1.0, np.abs(fq).max()))
+    y0 = s.output(q)
+    prob = Problem(s, Reference([Hold(tuple(y0[:3])), Hold(tuple(y0[3:]))], Quintic(),
+                                Horizon(0.1, 0.2, 0.1, 5)))
+    nlp = build(prob)
+    X = nlp.split(np.zeros(nlp.n_store))
+    X["q"][:] = q
+    x = nlp.retract(nlp.join(X["q"], X["v"], X["qdd"], X["a"], X["lam"], X["u"]),
+                    rng.standard_normal(nlp.n) * 0.2)
+    _, J = nlp.constraints_and_jacobian(x)
+    d = rng.standard_normal(nlp.n)
+    fd = (nlp.constraints(nlp.retract(x, d, eps)) - nlp.constraints(nlp.retract(x, d, -eps))) \
+        / (2 * eps)
+    assert np.allclose(J @ d, fd, rtol=1e-5, atol=1e-5 * max(1.0, np.abs(fd).max()))
