@@ -354,16 +354,6 @@ SOLVERS = {"ffplanner": run_ffplanner, "casadi_sx": run_casadi_sx,
 
 
 # ----------------------------------------------------------------- harness
-def _measure(fn, nodes: int, repeats: int, warmup: bool, **kw: Any) -> list[dict[str, Any]]:
-    if warmup:
-        fn(nodes, **kw)
-    out = []
-    for _ in range(repeats):
-        gc.collect()
-        out.append(fn(nodes, **kw))
-    return out
-
-
 def compare_serial(nodes: int = 100, repeats: int = 5,
                    solvers: tuple[str, ...] = ("ffplanner", "casadi_sx", "ipopt_ffnlp"),
                    warmup: bool = True, progress=None) -> list[Run]:
@@ -406,10 +396,16 @@ def horizon_scaling(nodes: tuple[int, ...] = (100, 200, 400, 800, 1600, 3200, 64
                     repeats: int = 5, fit_from: int = 400, progress=None) -> dict[str, Any]:
     """ffplanner on the serial task (same T) for growing N: time per SQP iteration and
     total, setup, peak memory; the fitted exponents over ``N >= fit_from``."""
+    # repeats interleaved over N (round-robin), so a burst of load from other processes
+    # spreads over all N instead of bending the fitted exponent
+    samples: dict[int, list[dict[str, Any]]] = {N: [] for N in nodes}
+    for _ in range(repeats):
+        for N in nodes:
+            gc.collect()
+            samples[N].append(run_ffplanner(N))
     rows = []
     for N in nodes:
-        runs = _measure(run_ffplanner, N, repeats, warmup=False)
-        run = _median_run("ffplanner", N, runs)
+        run = _median_run("ffplanner", N, samples[N])
         mem, _ = peak_memory(run_ffplanner, N)
         rows.append({**_run_dict(run), "peak_memory_mb": mem,
                      "maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024})
@@ -448,10 +444,14 @@ def run_flexible(segments: int, nodes: int = 100, folder: Path | None = None,
 def dof_scaling(segments: tuple[int, ...] = (2, 4, 8, 16, 32), nodes: int = 100,
                 repeats: int = 5, progress=None) -> dict[str, Any]:
     """Flexible link with ``n`` segments (``n + 1`` DOF) at fixed N: time per iteration."""
+    samples: dict[int, list[dict[str, Any]]] = {n: [] for n in segments}
+    for _ in range(repeats):          # interleaved, as in horizon_scaling
+        for n in segments:
+            gc.collect()
+            samples[n].append(run_flexible(n, nodes))
     rows = []
     for n in segments:
-        runs = [run_flexible(n, nodes) for _ in range(repeats)]
-        run = _median_run("ffplanner", nodes, runs)
+        run = _median_run("ffplanner", nodes, samples[n])
         rows.append({**_run_dict(run), "segments": n, "dof": n + 1})
         if progress:
             progress(f"dof n={n}: {run.iterations} it, solve {run.solve_s:.3f} s, "
