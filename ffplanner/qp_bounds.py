@@ -71,6 +71,11 @@ class NullspaceQP:
         def solve(rhs: np.ndarray) -> np.ndarray:
             out = np.empty_like(rhs)
             out[p] = lu.solve(rhs[p])
+            for _ in range(2):  # iterative refinement: the KKT matrix is ill-conditioned
+                res = rhs - K @ out
+                corr = np.empty_like(rhs)
+                corr[p] = lu.solve(res[p])
+                out += corr
             return out
         return solve
 

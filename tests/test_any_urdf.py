@@ -81,15 +81,16 @@ def test_bad_overlays(tmp_path, old, new, exc, words):
         assert w in msg
 
 
-def _random_q(system, rng):
-    return pin.randomConfiguration(system.model, -np.ones(system.nq) * 2.5, np.ones(system.nq) * 2.5) \
-        if system.nq == system.nv else pin.randomConfiguration(system.model)
+def _random_q(system, rng, scale: float = 2.5):
+    """A seeded random configuration on the manifold (pin.randomConfiguration draws from
+    Pinocchio's own global generator, which depends on the test order)."""
+    return pin.integrate(system.model, pin.neutral(system.model),
+                         rng.uniform(-scale, scale, system.nv))
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_orientation_jacobian_fd(ur5, seed):
     rng = np.random.default_rng(seed)
-    np.random.seed(seed)
     q = _random_q(ur5, rng)
     y, J = ur5.output_and_jacobian(q)
     eps = 1e-6
@@ -108,7 +109,6 @@ def test_orientation_jacobian_fd(ur5, seed):
 
 @pytest.mark.parametrize("seed", [3, 4])
 def test_output_hessian_and_drift_fd(ur5, seed):
-    np.random.seed(seed)
     rng = np.random.default_rng(seed)
     q = _random_q(ur5, rng)
     w = rng.standard_normal(ur5.ny)
@@ -182,10 +182,7 @@ def test_any_robot_derivatives_on_manifold(name, passive, frame):
                                   "reference_rpy": [0.1, -0.2, 0.3]}})
     assert s.passive[0].name == passive and s.nu == s.nv - 1
     rng = np.random.default_rng(11)
-    np.random.seed(11)
-    lo = np.maximum(s.model.lowerPositionLimit, -2.0)
-    hi = np.minimum(s.model.upperPositionLimit, 2.0)
-    q = pin.randomConfiguration(s.model, lo, hi)
+    q = _random_q(s, rng, 2.0)
     v, a, u = (rng.standard_normal(s.nv), rng.standard_normal(s.nv), rng.standard_normal(s.nu))
     dq, dv, M = s.dynamics_derivatives(q, v, a)
     _, J = s.output_and_jacobian(q)
@@ -217,9 +214,8 @@ def ur5_rel():
 @pytest.mark.parametrize("seed", [0, 1])
 def test_relative_outputs_fd(ur5_rel, seed):
     s = ur5_rel
-    np.random.seed(seed)
     rng = np.random.default_rng(seed)
-    q = pin.randomConfiguration(s.model, -np.ones(6) * 2.5, np.ones(6) * 2.5)
+    q = _random_q(s, rng)
     y, J = s.output_and_jacobian(q)
     Mr = s.data.oMf[s.model.getFrameId("forearm_link")]
     Mf = s.data.oMf[s.model.getFrameId("tool0")]

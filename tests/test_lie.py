@@ -72,8 +72,7 @@ def test_dynamics_derivatives_on_manifold(nlp_x, seed):
     nlp, _ = nlp_x
     sys_ = nlp.system
     rng = np.random.default_rng(seed)
-    q = pin.randomConfiguration(sys_.model, -np.ones(sys_.nq), np.ones(sys_.nq))
-    q = pin.normalize(sys_.model, q)
+    q = pin.integrate(sys_.model, pin.neutral(sys_.model), rng.uniform(-2.0, 2.0, sys_.nv))
     v, a = rng.standard_normal(sys_.nv), rng.standard_normal(sys_.nv)
     u = rng.standard_normal(sys_.nu)
     dq, dv, M = sys_.dynamics_derivatives(q, v, a)
@@ -155,10 +154,8 @@ def test_floating_base_derivatives_on_manifold(base, nq, nv):
                                   "components": ["x", "y", "z"]}},
                            gravity=(0.0, 0.0, 0.0), base=base)
     assert (s.nq, s.nv, s.nu) == (nq, nv, 6)
-    np.random.seed(5)
     rng = np.random.default_rng(5)
-    lo, hi = -np.ones(s.nq), np.ones(s.nq)
-    q = pin.randomConfiguration(s.model, lo, hi)
+    q = pin.integrate(s.model, pin.neutral(s.model), rng.uniform(-1.0, 1.0, nv))
     v, a, u = rng.standard_normal(nv), rng.standard_normal(nv), rng.standard_normal(6)
     dq, dv, _ = s.dynamics_derivatives(q, v, a)
     eps = 1e-6
