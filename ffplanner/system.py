@@ -544,10 +544,18 @@ class System:
             raise osec.error(None, "no outputs defined", expected="at least one named output")
         for oname in osec.keys():
             o = osec.section(oname)
-            o.check_keys(["frame", "components", "kind", "reference_rpy", "relative_to"])
+            o.check_keys(["frame", "components", "kind", "reference_rpy", "relative_to",
+                          "offset"])
             frame = o.string("frame")
             if not model.existFrame(frame):
                 raise UnknownNameError("frame", frame, frames, file=path, field=o.field("frame"))
+            if "offset" in o:  # a point fixed in the frame: add an operational frame for it
+                off = np.array(o.vector("offset", size=3))
+                parent = model.frames[model.getFrameId(frame)]
+                placement = parent.placement * pin.SE3(np.eye(3), off)
+                frame = f"{oname}@{frame}"
+                model.addFrame(pin.Frame(frame, parent.parentJoint, model.getFrameId(parent.name),
+                                         placement, pin.FrameType.OP_FRAME))
             comps = o.strings("components")
             if not comps or len(set(comps)) != len(comps) or any(c not in _AXES for c in comps):
                 raise o.error("components", f"got {comps!r}",

@@ -178,3 +178,21 @@ def test_floating_base_derivatives_on_manifold(base, nq, nv):
     fd = (nlp.constraints(nlp.retract(x, d, eps)) - nlp.constraints(nlp.retract(x, d, -eps))) \
         / (2 * eps)
     assert np.allclose(J @ d, fd, rtol=1e-5, atol=1e-5 * max(1.0, np.abs(fd).max()))
+
+
+def test_elastic_double_pendulum_from_example_robot_data():
+    """example-robot-data's double pendulum with continuous joints, the passive joint2
+    elastic, the tip (a point offset 0.2 m along link2's z axis) moved sideways."""
+    task = load_task(ROOT / "robots" / "double_pendulum_elastic" / "task.yaml").override(nodes=40)
+    s = task.problem.system
+    assert (s.nq, s.nv, s.nu) == (4, 2, 1)
+    q = pin.integrate(s.model, pin.neutral(s.model), np.array([2.5, -0.4]))
+    pin.framesForwardKinematics(s.model, s.data, q)
+    M2 = s.data.oMf[s.model.getFrameId("link2")]
+    assert np.allclose(s.output(q), (M2.act(np.array([0.0, 0.0, 0.2])))[1])
+    r = plan(task)
+    assert r.converged, r.status
+    assert r.residuals["max_servo_error"] <= 1e-9
+    assert np.allclose(np.linalg.norm(r.q.reshape(len(r.t), 2, 2), axis=2), 1.0, atol=1e-12)
+    assert r.meta["zero_dynamics"]["eigenvalues_start"][0][0] < 0 < \
+        r.meta["zero_dynamics"]["eigenvalues_start"][1][0]
