@@ -321,3 +321,19 @@ def violation(rows: InequalityRows, x: np.ndarray) -> float:
         return 0.0
     Cx = rows.store_matrix @ x
     return float(max(np.max(rows.lower - Cx, initial=0.0), np.max(Cx - rows.upper, initial=0.0)))
+
+
+def worst_bound(rows: InequalityRows, x: np.ndarray, t: np.ndarray) -> str | None:
+    """A sentence naming the most violated bound of the stored iterate ``x`` (``None``
+    when all hold): kind, name, node, time [s], value and bound."""
+    if rows.n_in == 0:
+        return None
+    Cx = rows.store_matrix @ x
+    over = np.maximum(rows.lower - Cx, Cx - rows.upper)
+    i = int(np.argmax(over))
+    if over[i] <= 0.0:
+        return None
+    kind, name, k = rows.labels[i]
+    return (f"{kind} limit of '{name}' violated by {over[i]:.4g} at node {k} "
+            f"(t = {t[k]:.4f} s): value {Cx[i]:.6g}, bounds [{rows.lower[i]:.6g}, "
+            f"{rows.upper[i]:.6g}]")

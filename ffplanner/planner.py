@@ -44,6 +44,12 @@ def _bound_violation(nlp: NLP, x: np.ndarray) -> float:
 
 def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
     """Package an SQP result with residual checks computed from the final iterate."""
+    if getattr(nlp, "inequalities", None) is not None and nlp.n_in:
+        from .limits import worst_bound
+
+        worst = worst_bound(nlp.inequalities, res.x, nlp.t)
+        if worst is not None:
+            _log.warning("status %s: %s", res.status.value, worst)
     sys = nlp.system
     z = nlp.split(res.x)
     c = nlp.constraints(res.x)

@@ -67,9 +67,15 @@ def test_peak_bound_whole_horizon_is_infeasible(task, free):
     assert r.status.value == "infeasible"
 
 
-def test_impossible_force_bound_is_infeasible(task):
-    r = plan(_with(task, limits=Limits((Bound("effort", "cart_x", -1.0, 1.0),))))
+def test_impossible_force_bound_is_infeasible(task, caplog):
+    import logging
+
+    with caplog.at_level(logging.WARNING, logger="ffplanner.planner"):
+        r = plan(_with(task, limits=Limits((Bound("effort", "cart_x", -1.0, 1.0),))))
     assert r.status is Status.INFEASIBLE
+    msg = " ".join(rec.getMessage() for rec in caplog.records)
+    assert "infeasible" in msg and "effort limit of 'cart_x'" in msg and "bounds [-1, 1]" in msg
+    assert r.residuals["max_bound_violation"] > 1.0
 
 
 def test_inactive_bounds_change_nothing(task, free):
