@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from .config import Section, check_number, check_vector
+from .config import Section, check_number
 from .errors import ConfigError, UnknownNameError
 
 _log = logging.getLogger(__name__)
@@ -260,6 +260,7 @@ def parse_limits(sec: Section, system) -> Limits:
 
         limits:
           effort: {cart_x: 80.0, joint1: [-150.0, 120.0]}   # symmetric or [lower, upper]
+          velocity: {joint2: [null, 2.0]}                   # null: no bound on that side
           position: {joint3: [-0.2, 0.2]}
           velocity: {joint1: 3.0}
           effort:   {joint2: {bound: 0.05, during: [0.0, 0.1]}}   # on some nodes only
@@ -284,8 +285,12 @@ def parse_limits(sec: Section, system) -> Limits:
                 if "during" in bs:
                     during = tuple(bs.vector("during", size=2))
                 raw, fld = bs.raw("bound"), bs.field("bound")
-            if isinstance(raw, (list, tuple)):
-                lo, hi = check_vector(raw, sec.file, fld, size=2)
+            if isinstance(raw, (list, tuple)):  # [lower, upper]; null = no bound on that side
+                if len(raw) != 2:
+                    raise ConfigError(f"got {len(raw)} values", file=sec.file, field=fld,
+                                      expected="[lower, upper] (null for none)")
+                lo = -math.inf if raw[0] is None else check_number(raw[0], sec.file, f"{fld}[0]")
+                hi = math.inf if raw[1] is None else check_number(raw[1], sec.file, f"{fld}[1]")
             else:
                 val = check_number(raw, sec.file, fld, low=0.0, low_open=True)
                 lo, hi = -val, val

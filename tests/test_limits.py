@@ -122,6 +122,7 @@ def _write_task(tmp_path, limits_yaml: str) -> Path:
 def test_task_limits_parsed(tmp_path):
     p = _write_task(tmp_path, "limits:\n  effort: {cart_x: 80.0, joint1: [-150.0, 120.0],"
                     " joint2: {bound: 0.5, during: [0.0, 0.1]}}\n  from_urdf: [velocity]\n"
+                    "  position: {joint3: [null, 0.3]}\n"
                     "rest: {start: true}\n")
     t = load_task(p)
     b = {x.name: x for x in t.problem.limits.bounds}
@@ -129,6 +130,11 @@ def test_task_limits_parsed(tmp_path):
     assert (b["joint1"].lower, b["joint1"].upper) == (-150.0, 120.0)
     assert b["joint2"].during == (0.0, 0.1)
     assert t.problem.limits.from_urdf == ("velocity",)
+    assert (b["joint3"].lower, b["joint3"].upper) == (-np.inf, 0.3)
+    nlp = build(t.problem, t.transcription)
+    rows = [i for i, lab in enumerate(nlp.inequalities.labels) if lab[:2] == ("position", "joint3")]
+    assert len(rows) == t.problem.reference.horizon.nodes
+    assert np.all(nlp.lower[rows] == -1e20) and np.all(nlp.upper[rows] == 0.3)  # finite for QP
     assert t.problem.rest == Rest(True, False)
 
 
@@ -138,6 +144,7 @@ def test_task_limits_parsed(tmp_path):
     ("limits:\n  position: {nope: [0, 1]}\n", UnknownNameError, ["joint", "nope", "joint1"]),
     ("limits:\n  torque: {joint1: 5.0}\n", ConfigError, ["torque", "effort"]),
     ("limits:\n  effort: {joint1: -5.0}\n", ConfigError, ["limits.effort.joint1", "> 0"]),
+    ("limits:\n  effort: {joint1: [1, 2, 3]}\n", ConfigError, ["limits.effort.joint1", "null"]),
     ("limits:\n  from_urdf: [mass]\n", ConfigError, ["from_urdf", "effort"]),
 ])
 def test_bad_limits(tmp_path, yaml_text, exc, words):
