@@ -207,3 +207,21 @@ def test_bad_rest(tmp_path):
     p = _write_task(tmp_path, "rest: {start: yes-please}\n")
     with pytest.raises(ConfigError, match="rest.start"):
         load_task(p)
+
+
+@pytest.mark.parametrize("coords", ["all", "passive"])
+def test_rest_rows_jacobian_fd(task, coords):
+    prob = replace(task.problem, rest=Rest(True, True, coords))
+    nlp = build(prob, task.transcription)
+    x = rigid_guess(nlp, prob.seed)
+    rng = np.random.default_rng(8)
+    x = x + 0.05 * rng.standard_normal(x.size)
+    c, J = nlp.constraints_and_jacobian(x)
+    n_rest = 4 if coords == "all" else 1
+    assert nlp.row["rest_start"].stop - nlp.row["rest_start"].start == n_rest
+    z = nlp.split(x)
+    assert np.allclose(c[nlp.row["rest_end"]], z["v"][-1, nlp.rest_v])
+    d = rng.standard_normal(nlp.n)
+    eps = 1e-6
+    fd = (nlp.constraints(x + eps * d) - nlp.constraints(x - eps * d)) / (2 * eps)
+    assert np.allclose(J @ d, fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())
