@@ -118,6 +118,10 @@ class Limits:
                 if kind in ("effort", "velocity") and hi <= 0.0:
                     _log.warning("URDF %s limit of joint '%s' is %g: ignored", kind, name, hi)
                     continue
+                if kind == "position" and lo >= hi:  # e.g. lower="0" upper="0": unset
+                    _log.warning("URDF position limits of joint '%s' are [%g, %g]: ignored",
+                                 name, lo, hi)
+                    continue
                 b = Bound(kind, name, lo, hi, "urdf")
                 _check_bound(b, field=f"URDF <limit> of joint '{name}'")
                 out.append(b)

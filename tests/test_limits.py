@@ -225,3 +225,13 @@ def test_rest_rows_jacobian_fd(task, coords):
     eps = 1e-6
     fd = (nlp.constraints(x + eps * d) - nlp.constraints(x - eps * d)) / (2 * eps)
     assert np.allclose(J @ d, fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())
+
+
+def test_zero_urdf_limits_are_ignored():
+    """example-robot-data's double_pendulum has limit lower=upper=effort=velocity=0
+    (unset): taking them literally would freeze the machine; they are skipped."""
+    from ffplanner import robots
+
+    s = robots.load_system("double_pendulum", {"joint2": {"stiffness": 1.0}},
+                           {"p": {"frame": "link2", "components": ["y"]}})
+    assert Limits(from_urdf=("effort", "velocity", "position")).resolve(s) == []
