@@ -485,7 +485,7 @@ class BenchConfig:
     repeats: int = 5
     solvers: tuple[str, ...] = ("ffplanner", "casadi_sx", "ipopt_ffnlp")
     peer_nodes: tuple[int, ...] = (400, 1600)
-    peer_repeats: int = 3
+    peer_repeats: int = 5
     horizon_nodes: tuple[int, ...] = (100, 200, 400, 800, 1600, 3200, 6400)
     fit_from: int = 400
     dof_segments: tuple[int, ...] = (2, 4, 8, 16, 32)

@@ -25,7 +25,8 @@ def register(sub) -> None:
     p.add_argument("--smoke", action="store_true",
                    help="tiny configuration (N = 20, one repeat) that checks the benchmark works")
     p.add_argument("--out", default="runs/bench", help="folder for bench.json and bench.md")
-    p.add_argument("--repeats", type=int, help="repeats per measurement (median; default 5)")
+    p.add_argument("--repeats", type=int,
+                   help="repeats per measurement, peers at large N included (median; default 5)")
     p.add_argument("--sections", default=",".join(SECTIONS),
                    help="comma-separated subset of " + ", ".join(SECTIONS))
     p.add_argument("--no-peers", action="store_true", help="ffplanner only (no CasADi/IPOPT)")
@@ -38,7 +39,7 @@ def run(args) -> int:
     if args.repeats is not None:
         if args.repeats < 1:
             raise ConfigError(f"got {args.repeats}", field="--repeats", expected="an integer >= 1")
-        cfg.repeats = cfg.dof_repeats = args.repeats
+        cfg.repeats = cfg.dof_repeats = cfg.peer_repeats = args.repeats
     sections = tuple(s.strip() for s in args.sections.split(",") if s.strip())
     bad = [s for s in sections if s not in SECTIONS]
     if bad:
