@@ -332,15 +332,16 @@ def violation(rows: InequalityRows, x: np.ndarray) -> float:
     return float(max(np.max(rows.lower - Cx, initial=0.0), np.max(Cx - rows.upper, initial=0.0)))
 
 
-def worst_bound(rows: InequalityRows, x: np.ndarray, t: np.ndarray) -> str | None:
+def worst_bound(rows: InequalityRows, x: np.ndarray, t: np.ndarray,
+                tol: float = 1e-9) -> str | None:
     """A sentence naming the most violated bound of the stored iterate ``x`` (``None``
-    when all hold): kind, name, node, time [s], value and bound."""
+    when all hold to ``tol``): kind, name, node, time [s], value and bound."""
     if rows.n_in == 0:
         return None
     Cx = rows.store_matrix @ x
     over = np.maximum(rows.lower - Cx, Cx - rows.upper)
     i = int(np.argmax(over))
-    if over[i] <= 0.0:
+    if over[i] <= tol:
         return None
     kind, name, k = rows.labels[i]
     return (f"{kind} limit of '{name}' violated by {over[i]:.4g} at node {k} "
