@@ -142,6 +142,10 @@ class AbsoluteSystem:
         self.outputs = minimal.outputs
         self._out = []
         for o in self.outputs:
+            if getattr(o, "relative_to", None) is not None:
+                raise ConfigError(f"output '{o.name}' is relative to frame '{o.relative_to}'",
+                                  file=minimal.source, field=f"outputs.{o.name}.relative_to",
+                                  expected="world-frame outputs for the absolute formulation")
             if getattr(o, "kind", "position") == "orientation":
                 if tuple(o.components) != ("z",):
                     raise ConfigError(f"output '{o.name}' uses {list(o.components)}",

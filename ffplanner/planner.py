@@ -87,6 +87,9 @@ def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
     # joints (prismatic legs, plate revolutes) are just kinematics
     beta = [(p, i) for p, i in zip(sys.passive, sys.passive_v, strict=True)
             if p.stiffness > 0 or p.damping > 0] or list(zip(sys.passive, sys.passive_v, strict=True))
+    if not sys.is_euclidean:  # β on the manifold: the tangent displacement from rest
+        disp = np.array([sys.elastic_displacement(q) for q in z["q"]])
+        meta["beta"] = disp[:, [int(i) for _, i in beta]].tolist()
     return Result(t=nlp.t.copy(), q=z["q"].copy(), v=z["v"].copy(), qdd=z["qdd"].copy(),
                   a=z["a"].copy(), lam=z["lam"].copy(), u=z["u"].copy(), y=y,
                   y_des=nlp.y_des.copy(), joint_names=sys.joint_names,

@@ -60,9 +60,11 @@ class Result:
 
     @property
     def beta(self) -> np.ndarray:
-        """Passive joint coordinates (N, n_passive) [rad or m] (tangent index of each)."""
-        return self.q[:, self.passive_index] if self.q.shape[1] == self.v.shape[1] else \
-            self.q[:, self.passive_index]
+        """Passive joint coordinates (N, n_passive) [rad or m]. Where ``nq ≠ nv`` (continuous
+        joints) the displacement from rest recorded at planning time (``meta["beta"]``)."""
+        if self.q.shape[1] == self.v.shape[1]:
+            return self.q[:, self.passive_index]
+        return np.asarray(self.meta["beta"], dtype=float).reshape(len(self.t), -1)
 
     @property
     def beta_dot(self) -> np.ndarray:

@@ -128,3 +128,14 @@ def test_non_converged_solve(robot, tmp_path, capsys):
 
     summary = json.loads((diag / "summary.json").read_text())
     assert summary["converged"] is False and summary["status"] == "max_iterations"
+
+
+def test_robot_flag(capsys, tmp_path):
+    """--robot picks an example-robot-data robot for the task's overlay; unknown names list
+    the available ones."""
+    ur5 = SERIAL_DIR.parent / "ur5_elastic" / "task.yaml"
+    code = main(["plan", str(ur5), "--out", str(tmp_path / "run"), "--robot", "ur6"])
+    err = capsys.readouterr().err
+    assert code == 2 and "unknown robot 'ur6'" in err and "ur5" in err and "panda" in err
+    assert main(["plan", "-", "--robot", "list"]) == 0
+    assert "ur5" in capsys.readouterr().out.split()

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..planner import plan
 from ..problem import load_task
 from ..result import Result, write_run
@@ -21,10 +22,13 @@ HEADER = (f"{'it':>3} {'objective J':>14} {'constraint':>10} {'stationarity':>12
 def register(sub) -> None:
     p = sub.add_parser("plan", help="solve a task and write its run folder")
     p.add_argument("task", help="task file (task.yaml)")
-    p.add_argument("--out", required=True, help="run folder to write")
+    p.add_argument("--out", help="run folder to write (required unless --classical or --robot list)")
     p.add_argument("--nodes", type=int, help="override the number of time nodes N")
     p.add_argument("--rho-inf", type=float, help="override the generalized-alpha spectral radius")
-    p.add_argument("--formulation", help="override the formulation (minimal)")
+    p.add_argument("--formulation", help="override the formulation (minimal | absolute)")
+    p.add_argument("--robot", help="use this example-robot-data robot (e.g. ur5, panda) with the "
+                                   "task's system overlay instead of the URDF it names; "
+                                   "'ffplanner plan - --robot list' lists the names")
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
     p.add_argument("--no-playback", action="store_true", help="do not write playback.html")
     p.add_argument("--quiet", action="store_true", help="no iteration table")
@@ -64,9 +68,17 @@ def run_extras(plots: bool, playback: bool):
 
 
 def run(args) -> int:
-    task = load_task(args.task).override(nodes=args.nodes, rho_inf=args.rho_inf,
-                                         formulation=args.formulation)
-    out = Path(args.out)
+    if args.robot == "list":
+        from ..robots import available
+
+        print("\n".join(available()))
+        return 0
+    if not args.out and not args.classical:
+        raise ConfigError("missing", field="--out", expected="the run folder to write")
+    system = _robot_system(args.task, args.robot) if args.robot else None
+    task = load_task(args.task, system=system).override(nodes=args.nodes, rho_inf=args.rho_inf,
+                                                        formulation=args.formulation)
+    out = Path(args.out or ".")
     if args.classical:
         return _classical(task)
     if not args.quiet:
@@ -97,6 +109,19 @@ def run(args) -> int:
     print("\n".join(lines))
     print(f"run folder: {out}")
     return 0
+
+
+def _robot_system(task_file: str, robot: str):
+    """The task's system overlay applied to example-robot-data's ``robot``."""
+    from ..config import Section, load_yaml
+    from ..system import System
+
+    tpath = Path(task_file)
+    sys_file = (tpath.parent / Section(load_yaml(tpath), tpath).string("system")).resolve()
+    data = dict(load_yaml(sys_file))
+    data.pop("urdf", None)
+    data["robot"] = robot
+    return System.from_dict(data, sys_file)
 
 
 def _classical(task) -> int:
