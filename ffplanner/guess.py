@@ -145,13 +145,19 @@ def rigid_guess(nlp, seed: dict[str, float] | None = None) -> np.ndarray:
                                        float(np.max(np.abs(err))))
         Q[k] = q
         _, J = _stacked(system, q, nlp.y_des[k])
-        pinv = np.linalg.pinv(J[:, cols])
+        Jc = J[:, cols]
+        pinv = np.linalg.inv(Jc) if Jc.shape[0] == Jc.shape[1] and \
+            np.linalg.cond(Jc) < 1e10 else np.linalg.pinv(Jc)
         V[k, cols] = pinv @ np.concatenate([nlp.yd_des[k], zeros_m])
         drift = np.concatenate([system.frame_velocity_drift(q, V[k]), _closure_drift(system, q, V[k])])
         QDD[k, cols] = pinv @ (np.concatenate([nlp.ydd_des[k], zeros_m]) - drift)
+        if k + 1 < N:  # predictor for the next node: Newton then needs one or two steps
+            dt = nlp.t[k + 1] - nlp.t[k]
+            q = pin.integrate(model, q, dt * V[k] + 0.5 * dt * dt * QDD[k])
     check_closures(system, Q[0])
     A = nlp.options.scheme.pseudo_accelerations(QDD)
     U = np.empty((N, system.nu))
+    A_pinv = np.linalg.pinv(system.A)
     lam = np.zeros((N, m))
     for k in range(N):
         tau = system.inverse_dynamics(Q[k], V[k], QDD[k])
@@ -160,5 +166,5 @@ def rigid_guess(nlp, seed: dict[str, float] | None = None) -> np.ndarray:
             sol = np.linalg.lstsq(np.hstack([system.A, -B.T]), tau, rcond=None)[0]
             U[k], lam[k] = sol[:system.nu], sol[system.nu:]
         else:
-            U[k] = np.linalg.lstsq(system.A, tau, rcond=None)[0]
+            U[k] = A_pinv @ tau
     return nlp.join(Q, V, QDD, A, lam, U)

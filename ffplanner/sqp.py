@@ -21,7 +21,7 @@ from .qp import BACKENDS, KKTQP, ProxSuiteQP
 _log = logging.getLogger(__name__)
 
 
-class Status(str, enum.Enum):
+class Status(enum.StrEnum):
     """How a solve ended."""
 
     CONVERGED = "converged"

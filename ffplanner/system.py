@@ -10,6 +10,7 @@ Units are SI: metres, radians, kilograms, newtons, seconds.
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import xml.etree.ElementTree as ET
@@ -69,7 +70,7 @@ class Output:
     def size(self) -> int:
         return len(self.components)
 
-    @property
+    @functools.cached_property
     def rows(self) -> list[int]:
         return [_AXES[c] for c in self.components]
 
@@ -222,6 +223,13 @@ class System:
         self.actuated_v = np.array([self.model.joints[self.model.getJointId(j)].idx_v
                                     for j in self.actuated], dtype=int)
         self._elastic = bool(np.any(self.K))
+        self._diag = np.diag_indices(self.nv)
+        # (output, rows of y, translation rows or None) for the fused node evaluation
+        self._output_slots, i = [], 0
+        for o in self.outputs:
+            self._output_slots.append((o, slice(i, i + o.size),
+                                       np.array(o.rows) if o.plain else None))
+            i += o.size
         _log.debug("system %s: nq=%d nv=%d nu=%d ny=%d", name, self.nq, self.nv, self.nu, self.ny)
 
     # ------------------------------------------------------------------ names
@@ -286,6 +294,39 @@ class System:
                 dq += self.K[:, None] * Jd
         dv[np.diag_indices(self.nv)] += self.D
         return dq, dv, M
+
+    def evaluate_node(self, q: np.ndarray, v: np.ndarray, qdd: np.ndarray, u: np.ndarray,
+                      r: np.ndarray, dq: np.ndarray, dv: np.ndarray, M: np.ndarray,
+                      y: np.ndarray, Jy: np.ndarray) -> None:
+        """Residual, its derivatives, the outputs and their Jacobian at one node, written
+        into the given arrays (shapes (nv,), (nv, nv) ×3, (ny,), (ny, nv)).
+
+        The fast path of the transcription: one ``computeRNEADerivatives`` (which also
+        leaves ``τ`` in ``data.tau``) and one ``computeJointJacobians`` per node, no
+        temporaries for the world-frame position outputs.
+        """
+        model, data = self.model, self.data
+        dq[:], dv[:], M[:] = pin.computeRNEADerivatives(model, data, q, v, qdd)
+        np.subtract(data.tau, self.A @ u, out=r)
+        step = self.nv + 1
+        if self._elastic:
+            if self.is_euclidean:
+                r += self.K * (q - self.q_rest)
+                dq.reshape(-1)[::step] += self.K
+            else:
+                r += self.K * pin.difference(model, self.q_rest, q)
+                dq += self.K[:, None] * pin.dDifference(model, self.q_rest, q, pin.ARG1)
+        r += self.D * v
+        dv.reshape(-1)[::step] += self.D
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        for o, sl, rows in self._output_slots:
+            if rows is not None:  # world-frame position: straight from Pinocchio
+                y[sl] = data.oMf[o.frame_id].translation[rows]
+                Jy[sl] = pin.getFrameJacobian(model, data, o.frame_id, pin.LOCAL_WORLD_ALIGNED)[rows]
+            else:
+                y[sl] = self._out_value(o)
+                Jy[sl] = self._out_jacobian(o)
 
     def dynamics_gradient(self, q: np.ndarray, v: np.ndarray, qdd: np.ndarray,
                           mu: np.ndarray) -> np.ndarray:
@@ -395,10 +436,16 @@ class System:
         """``y(q)`` and ``∂y/∂q`` (ny, nv) from one kinematics pass."""
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
-        if not self.outputs:
-            return np.zeros(0), np.zeros((0, self.nv))
-        y = np.concatenate([self._out_value(o) for o in self.outputs])
-        J = np.vstack([self._out_jacobian(o) for o in self.outputs])
+        y = np.empty(self.ny)
+        J = np.empty((self.ny, self.nv))
+        model, data = self.model, self.data
+        for o, sl, rows in self._output_slots:
+            if rows is not None:
+                y[sl] = data.oMf[o.frame_id].translation[rows]
+                J[sl] = pin.getFrameJacobian(model, data, o.frame_id, pin.LOCAL_WORLD_ALIGNED)[rows]
+            else:
+                y[sl] = self._out_value(o)
+                J[sl] = self._out_jacobian(o)
         return y, J
 
     def output_hessian(self, q: np.ndarray, w: np.ndarray, step: float = 1e-6) -> np.ndarray:

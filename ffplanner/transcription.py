@@ -314,14 +314,18 @@ class NLP:
         if m:
             PHI = np.empty((N, m))
             BT = np.empty((N, nv, m))
+        fused = jacobian and hasattr(sys, "evaluate_node")
         for k in range(N):
             qk, vk, ak = z["q"][k], z["v"][k], z["qdd"][k]
-            R[k] = sys.dynamics(qk, vk, ak, z["u"][k])
-            if jacobian:
-                dq[k], dv[k], Mm[k] = sys.dynamics_derivatives(qk, vk, ak)
-                Y[k], Jy[k] = sys.output_and_jacobian(qk)
+            if fused:  # one RNEA-derivative and one kinematics pass per node
+                sys.evaluate_node(qk, vk, ak, z["u"][k], R[k], dq[k], dv[k], Mm[k], Y[k], Jy[k])
             else:
-                Y[k] = sys.output(qk)
+                R[k] = sys.dynamics(qk, vk, ak, z["u"][k])
+                if jacobian:
+                    dq[k], dv[k], Mm[k] = sys.dynamics_derivatives(qk, vk, ak)
+                    Y[k], Jy[k] = sys.output_and_jacobian(qk)
+                else:
+                    Y[k] = sys.output(qk)
             if m:  # + Bᵀ λ in the dynamics, Eq. (1)
                 PHI[k], Bk = sys.closure(qk)
                 BT[k] = Bk.T
@@ -449,7 +453,7 @@ class NLP:
 
     # ------------------------------------------------------------ Hessian
     def _hessian_setup(self) -> None:
-        N, nv, nu = self.N, self.nv, self.nu
+        nv, nu = self.nv, self.nu
         P = _Pattern((self.n, self.n))
         if self.options.hessian == "exact":
             blk = np.concatenate([self.cols("q", nv), self.cols("v", nv), self.cols("qdd", nv)], axis=1)
