@@ -18,8 +18,6 @@ matplotlib is imported lazily, with the non-interactive Agg backend.
 from __future__ import annotations
 
 import logging
-import os
-import tempfile
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from pathlib import Path
@@ -251,16 +249,11 @@ FIGURES = {"servo_errors": servo_error_figure, "joints": joint_figure, "phase": 
 
 
 def _save(fig, path: Path, dpi: int) -> Path:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".png", dir=path.parent)
-    os.close(fd)
-    try:
+    from .result import atomic_file
+
+    with atomic_file(path) as tmp:
         fig.savefig(tmp, dpi=dpi)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return Path(path)
 
 
 def plot_runs(folder: Path, results: Sequence[Result], labels: Sequence[str] | None = None,

@@ -43,7 +43,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -500,20 +499,16 @@ def write_replay(run_dir: str | Path, replays: dict[str, ReplayResult],
     run_dir = Path(run_dir)
     written = []
     doc = {name: r.summary() for name, r in replays.items()}
+    from .result import atomic_file
+
     path = run_dir / "replay.json"
-    tmp = run_dir / ".replay.json.tmp"
-    tmp.write_text(json.dumps(doc, indent=1) + "\n")
-    os.replace(tmp, path)
+    with atomic_file(path) as tmp:
+        tmp.write_text(json.dumps(doc, indent=1) + "\n")
     written.append(path)
     if plot:
         png = run_dir / "replay.png"
-        tmp_png = run_dir / ".replay.tmp.png"
-        try:
+        with atomic_file(png) as tmp_png:
             plot_replays(replays, tmp_png)
-            os.replace(tmp_png, png)
-        finally:
-            if tmp_png.exists():
-                tmp_png.unlink()
         written.append(png)
     return written
 

@@ -168,6 +168,25 @@ def _jsonable(obj: Any) -> Any:
 
 
 @contextlib.contextmanager
+def atomic_file(path: str | Path):
+    """Yield a temporary path beside ``path`` (same suffix); when the ``with`` block
+    succeeds it is renamed to ``path`` (mode 0644), otherwise removed: ``path`` is complete
+    or untouched."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    tmp = Path(tmp)
+    try:
+        yield tmp
+        tmp.chmod(0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+@contextlib.contextmanager
 def atomic_folder(out_dir: str | Path, overwrite: bool = True):
     """Build a folder under a temporary name beside ``out_dir`` and rename it into place
     when the ``with`` block succeeds, so ``out_dir`` is complete or absent (or, if it

@@ -25,9 +25,7 @@ from __future__ import annotations
 
 import logging
 import math
-import os
 import re
-import tempfile
 import threading
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
@@ -621,16 +619,10 @@ def write_playback_html(path: Path, result: Result) -> Path:
     """
     path = Path(path)
     html = playback_html(result)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(html)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    from .result import atomic_file
+
+    with atomic_file(path) as tmp:
+        tmp.write_text(html, encoding="utf-8")
     return path
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from factories import serial_task
 
 from ffplanner.cli import main
 from ffplanner.errors import ConfigError
@@ -30,14 +31,13 @@ TASK = Path(__file__).resolve().parents[1] / "robots" / "serial_cart" / "task.ya
 
 @pytest.fixture(scope="module")
 def task():
-    return load_task(TASK)
+    return serial_task()
 
 
 @pytest.fixture(scope="module")
-def run100(task):
-    res = plan(task)
-    assert res.converged
-    return res
+def run100(serial_result):
+    assert serial_result.converged
+    return serial_result
 
 
 def test_forward_dynamics_inverts_the_equations_of_motion(task):

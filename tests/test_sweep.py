@@ -9,10 +9,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from factories import serial_task
 
 from ffplanner.cli import main
 from ffplanner.errors import ConfigError, FFPlannerError, UnknownNameError
-from ffplanner.problem import load_task
 from ffplanner.replay import system_for_run
 from ffplanner.sweep import (
     apply_parameters,
@@ -29,7 +29,7 @@ TASK = Path(__file__).resolve().parents[1] / "robots" / "serial_cart" / "task.ya
 
 @pytest.fixture(scope="module")
 def task():
-    return load_task(TASK)
+    return serial_task()
 
 
 @pytest.fixture(scope="module")
