@@ -70,6 +70,8 @@ def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
             "pre": nlp.horizon.pre, "motion": nlp.horizon.motion, "post": nlp.horizon.post,
             "formulation": "absolute" if hasattr(sys, "minimal") else "minimal",
             "minimal_nq": sys.minimal.nq if hasattr(sys, "minimal") else sys.nq,
+            # absolute coordinates: body (x, y) are centres of mass (the viewer needs it)
+            **({"body_origin": "com"} if hasattr(sys, "minimal") else {}),
             "system": sys.name, "problem": nlp.problem.name,
             "objective_regularized": nlp.objective(res.x, regularized=True),
             "control_regularization": nlp.options.control_regularization,

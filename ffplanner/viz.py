@@ -196,12 +196,16 @@ def joint_placements(result: Result, model) -> np.ndarray:
     bodies = _body_coordinates(result, model) if absolute or result.q.shape[1] != model.nq else None
     if bodies:
         plane = result.meta.get("plane") or "xy"
+        at_com = result.meta.get("body_origin") == "com"  # (x, y) of the centre of mass
         for link, (ix, iy, ith) in bodies.items():
             f = model.frames[model.getFrameId(link)]
             fMi = np.linalg.inv(f.placement.homogeneous)
+            lever = np.asarray(model.inertias[f.parentJoint].lever, dtype=float)
             for k in range(N):
-                out[k, f.parentJoint] = _se3(result.q[k, ix], result.q[k, iy], result.q[k, ith],
-                                             plane) @ fMi
+                M = _se3(result.q[k, ix], result.q[k, iy], result.q[k, ith], plane) @ fMi
+                if at_com:
+                    M[:3, 3] -= M[:3, :3] @ lever
+                out[k, f.parentJoint] = M
         return out
     if result.q.shape[1] != model.nq:
         raise FFPlannerError(

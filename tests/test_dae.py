@@ -198,3 +198,20 @@ def test_closure_kinds_derivatives(kind):
     lam = rng.normal(size=s.nlam)
     H = s.closure_force_derivative(q, lam)
     assert np.allclose(H, _fd(lambda z: s.closure(z)[1].T @ lam, q), atol=1e-5)
+
+
+def test_viewer_places_absolute_bodies_like_minimal_kinematics(serial_absolute):
+    """The playback of an absolute-coordinate run (bodies from their COM poses) puts every
+    joint frame where forward kinematics of the joint coordinates puts it."""
+    import pinocchio as pin
+
+    from ffplanner.viz import joint_placements
+
+    r = serial_absolute
+    model = pin.buildModelFromUrdf(r.meta["urdf"])
+    data = model.createData()
+    P = joint_placements(r, model)
+    for k in (0, 40, 77, len(r.t) - 1):
+        pin.forwardKinematics(model, data, r.q[k, :model.nq])
+        for j in range(1, model.njoints):
+            assert np.allclose(P[k, j], data.oMi[j].homogeneous, atol=1e-9), (k, j)
