@@ -144,10 +144,11 @@ def _plot(curves, names, control, against, path: Path) -> None:
     ax1.legend(fontsize=7, ncol=2)
     fig.suptitle(f"{control}: cases against {against}")
     fig.tight_layout()
-    tmp = path.with_name("." + path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=110, format="png")
+    from ffplanner.result import atomic_file
+
+    with atomic_file(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
-    os.replace(tmp, path)
 
 
 if __name__ == "__main__":
