@@ -328,6 +328,41 @@ class System:
                 y[sl] = self._out_value(o)
                 Jy[sl] = self._out_jacobian(o)
 
+    def evaluate_nodes(self, Q: np.ndarray, V: np.ndarray, QDD: np.ndarray, U: np.ndarray,
+                       R: np.ndarray, DQ: np.ndarray, DV: np.ndarray, M: np.ndarray,
+                       Y: np.ndarray, JY: np.ndarray) -> None:
+        """:meth:`evaluate_node` for all nodes at once (arrays with a leading node axis):
+        the Pinocchio passes node by node, the spring, damper and input terms vectorized
+        over the nodes."""
+        if not self.is_euclidean:
+            for k in range(len(Q)):
+                self.evaluate_node(Q[k], V[k], QDD[k], U[k], R[k], DQ[k], DV[k], M[k], Y[k], JY[k])
+            return
+        model, data = self.model, self.data
+        rnea_d = pin.computeRNEADerivatives
+        jacs, frames, get_j = pin.computeJointJacobians, pin.updateFramePlacements, pin.getFrameJacobian
+        lwa = pin.LOCAL_WORLD_ALIGNED
+        slots = self._output_slots
+        for k in range(len(Q)):
+            q = Q[k]
+            DQ[k], DV[k], M[k] = rnea_d(model, data, q, V[k], QDD[k])
+            R[k] = data.tau
+            jacs(model, data, q)
+            frames(model, data)
+            for o, sl, rows in slots:
+                if rows is not None:
+                    Y[k, sl] = data.oMf[o.frame_id].translation[rows]
+                    JY[k, sl] = get_j(model, data, o.frame_id, lwa)[rows]
+                else:
+                    Y[k, sl] = self._out_value(o)
+                    JY[k, sl] = self._out_jacobian(o)
+        R -= U @ self.A.T
+        R += self.D * V
+        if self._elastic:
+            R += self.K * (Q - self.q_rest)
+            DQ[:, self._diag[0], self._diag[1]] += self.K
+        DV[:, self._diag[0], self._diag[1]] += self.D
+
     def dynamics_gradient(self, q: np.ndarray, v: np.ndarray, qdd: np.ndarray,
                           mu: np.ndarray) -> np.ndarray:
         """``∂(μᵀ r)/∂(q, v, qdd)`` stacked, shape (3 nv,)."""

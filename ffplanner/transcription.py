@@ -314,12 +314,14 @@ class NLP:
         if m:
             PHI = np.empty((N, m))
             BT = np.empty((N, nv, m))
-        fused = jacobian and hasattr(sys, "evaluate_node")
-        for k in range(N):
+        # the System's batch evaluation: Pinocchio node by node, springs/dampers/inputs
+        # vectorized (other systems, e.g. the absolute formulation, go node by node)
+        batch = jacobian and hasattr(sys, "evaluate_nodes")
+        if batch:
+            sys.evaluate_nodes(z["q"], z["v"], z["qdd"], z["u"], R, dq, dv, Mm, Y, Jy)
+        for k in range(N) if (m or not batch) else ():
             qk, vk, ak = z["q"][k], z["v"][k], z["qdd"][k]
-            if fused:  # one RNEA-derivative and one kinematics pass per node
-                sys.evaluate_node(qk, vk, ak, z["u"][k], R[k], dq[k], dv[k], Mm[k], Y[k], Jy[k])
-            else:
+            if not batch:
                 R[k] = sys.dynamics(qk, vk, ak, z["u"][k])
                 if jacobian:
                     dq[k], dv[k], Mm[k] = sys.dynamics_derivatives(qk, vk, ak)
