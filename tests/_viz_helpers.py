@@ -1,5 +1,5 @@
-"""Shared helpers of the visualization tests: one serial reference run folder per session,
-free ports, and reading the meshcat messages of a scene."""
+"""Shared helpers of the visualization tests: free ports and reading the meshcat messages
+of a scene (the serial run folder is the session fixture ``serial_run_dir`` of conftest)."""
 
 from __future__ import annotations
 
@@ -10,22 +10,6 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 SERIAL_TASK = ROOT / "robots" / "serial_cart" / "task.yaml"
-
-_RUNS: dict[str, Path] = {}
-
-
-def serial_run_dir(base: Path) -> Path:
-    """The serial reference run folder, written once per session by ``ffplanner plan``
-    (through the CLI, so the plots and the playback page come from the plan hook)."""
-    if "serial" not in _RUNS:
-        from ffplanner.cli import main
-
-        out = base / "viz-serial-run"
-        rc = main(["plan", str(SERIAL_TASK), "--out", str(out), "--quiet"])
-        assert rc == 0
-        _RUNS["serial"] = out
-    return _RUNS["serial"]
-
 
 def free_port() -> int:
     with socket.socket() as s:

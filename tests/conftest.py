@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from factories import SERIAL_SYSTEM, serial_task
+from factories import SERIAL_SYSTEM, SERIAL_TASK, serial_task
 
 import ffplanner
 
@@ -17,3 +17,22 @@ def serial_result() -> ffplanner.Result:
 @pytest.fixture(scope="session")
 def serial_system() -> ffplanner.System:
     return ffplanner.System.from_file(SERIAL_SYSTEM)
+
+
+@pytest.fixture(scope="session")
+def serial_run_dir(tmp_path_factory):
+    """The serial reference run folder, written once per session by ``ffplanner plan``
+    (through the CLI, so the plots and the playback page come from the plan hook)."""
+    from ffplanner.cli import main
+
+    out = tmp_path_factory.getbasetemp() / "viz-serial-run"
+    assert main(["plan", str(SERIAL_TASK), "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+@pytest.fixture(scope="session")
+def serial_run(serial_run_dir) -> ffplanner.Result:
+    """The serial reference run as read back from its folder (what ``view``/``plot`` see)."""
+    from ffplanner.viz import load_run
+
+    return load_run(serial_run_dir)

@@ -17,7 +17,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _viz_helpers import serial_run_dir
 
 from ffplanner.viz import load_run
 
@@ -123,9 +122,9 @@ def _arm_masks(img: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 @pytest.fixture(scope="module")
-def shots(tmp_path_factory):
+def shots(tmp_path_factory, serial_run_dir):
     chromium()
-    run = serial_run_dir(tmp_path_factory.getbasetemp())
+    run = serial_run_dir
     page = run / "playback.html"
     tmp = tmp_path_factory.mktemp("browser")
     proxy, control = RecordingProxy(), RecordingProxy()

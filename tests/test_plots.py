@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _viz_helpers import SERIAL_TASK, serial_run_dir
+from _viz_helpers import SERIAL_TASK
 
 import ffplanner
 from ffplanner.cli import main
@@ -20,20 +20,9 @@ from ffplanner.plotting import (
     plot_runs,
     servo_error_figure,
 )
-from ffplanner.viz import load_run
 
 PNG = b"\x89PNG\r\n\x1a\n"
 NAMES = ["servo_errors.png", "joints.png", "phase.png", "controls.png"]
-
-
-@pytest.fixture(scope="module")
-def run_dir(tmp_path_factory) -> Path:
-    return serial_run_dir(tmp_path_factory.getbasetemp())
-
-
-@pytest.fixture(scope="module")
-def result(run_dir):
-    return load_run(run_dir)
 
 
 @pytest.fixture(scope="module")
@@ -62,29 +51,30 @@ def _is_drawn_png(path: Path) -> None:
     assert np.std(img[..., :3]) > 0.05  # not a blank canvas
 
 
-def test_plan_writes_the_four_pngs(run_dir):
+def test_plan_writes_the_four_pngs(serial_run_dir):
     for name in NAMES:
-        _is_drawn_png(run_dir / name)
+        _is_drawn_png(serial_run_dir / name)
 
 
-def test_phase_diagram_plots_beta_and_beta_dot(result, close_figures):
-    fig = phase_figure([result])
+def test_phase_diagram_plots_beta_and_beta_dot(serial_run, close_figures):
+    fig = phase_figure([serial_run])
     close_figures.append(fig)
     (ax,) = fig.axes
     xy = ax.lines[0].get_xydata()
-    np.testing.assert_array_equal(xy[:, 0], result.beta[:, 0])
-    np.testing.assert_array_equal(xy[:, 1], result.beta_dot[:, 0])
-    np.testing.assert_array_equal(result.beta[:, 0], result.q[:, 3])  # joint3 is beta
-    np.testing.assert_array_equal(result.beta_dot[:, 0], result.v[:, 3])
+    np.testing.assert_array_equal(xy[:, 0], serial_run.beta[:, 0])
+    np.testing.assert_array_equal(xy[:, 1], serial_run.beta_dot[:, 0])
+    np.testing.assert_array_equal(serial_run.beta[:, 0], serial_run.q[:, 3])  # joint3 is beta
+    np.testing.assert_array_equal(serial_run.beta_dot[:, 0], serial_run.v[:, 3])
     markers = {ln.get_label(): ln.get_xydata()[0] for ln in ax.lines[1:]}
-    np.testing.assert_array_equal(markers["start"], [result.beta[0, 0], result.beta_dot[0, 0]])
-    np.testing.assert_array_equal(markers["end"], [result.beta[-1, 0], result.beta_dot[-1, 0]])
-    k0 = int(np.argmin(np.abs(result.t - 0.2)))
-    np.testing.assert_array_equal(markers["motion starts"], [result.beta[k0, 0], result.beta_dot[k0, 0]])
+    np.testing.assert_array_equal(markers["start"], [serial_run.beta[0, 0], serial_run.beta_dot[0, 0]])
+    np.testing.assert_array_equal(markers["end"], [serial_run.beta[-1, 0], serial_run.beta_dot[-1, 0]])
+    k0 = int(np.argmin(np.abs(serial_run.t - 0.2)))
+    np.testing.assert_array_equal(markers["motion starts"],
+                                  [serial_run.beta[k0, 0], serial_run.beta_dot[k0, 0]])
     assert "[rad]" in ax.get_xlabel() and "[rad/s]" in ax.get_ylabel()
-    data = phase_data(result)
+    data = phase_data(serial_run)
     assert list(data) == ["joint3"]
-    np.testing.assert_array_equal(data["joint3"][0], result.beta[:, 0])
+    np.testing.assert_array_equal(data["joint3"][0], serial_run.beta[:, 0])
 
 
 def _spans(ax) -> list[tuple[float, float]]:
@@ -95,49 +85,50 @@ def _spans(ax) -> list[tuple[float, float]]:
     return sorted(out)
 
 
-def test_time_plots_shade_pre_and_post_actuation_with_units(result, close_figures):
-    figs = [servo_error_figure([result]), joint_figure([result]), control_figure([result])]
+def test_time_plots_shade_pre_and_post_actuation_with_units(serial_run, close_figures):
+    figs = [servo_error_figure([serial_run]), joint_figure([serial_run]), control_figure([serial_run])]
     close_figures.extend(figs)
-    pre, motion = result.meta["pre"], result.meta["motion"]
+    pre, motion = serial_run.meta["pre"], serial_run.meta["motion"]
     for fig in figs:
         for ax in fig.axes:
-            np.testing.assert_allclose(_spans(ax), [(0.0, pre), (pre + motion, result.t[-1])])
+            np.testing.assert_allclose(_spans(ax), [(0.0, pre), (pre + motion, serial_run.t[-1])])
             assert "[" in ax.get_ylabel()
         assert fig.axes[-1].get_xlabel() == "time t [s]"
     servo, joints, controls = figs
     assert all(ax.get_yscale() == "log" for ax in servo.axes)
     err = servo.axes[1].lines[0].get_ydata()
-    np.testing.assert_array_equal(err, np.maximum(np.abs(result.y[:, 1] - result.y_des[:, 1]), ERROR_FLOOR))
+    np.testing.assert_array_equal(
+        err, np.maximum(np.abs(serial_run.y[:, 1] - serial_run.y_des[:, 1]), ERROR_FLOOR))
     assert "[m]" in joints.axes[0].get_ylabel() and "[rad]" in joints.axes[1].get_ylabel()
     assert "passive" in joints.axes[3].get_ylabel()
-    np.testing.assert_array_equal(joints.axes[2].lines[0].get_ydata(), result.q[:, 2])
+    np.testing.assert_array_equal(joints.axes[2].lines[0].get_ydata(), serial_run.q[:, 2])
     assert "[N]" in controls.axes[0].get_ylabel() and "[N m]" in controls.axes[1].get_ylabel()
-    np.testing.assert_array_equal(controls.axes[1].lines[0].get_ydata(), result.u[:, 1])
+    np.testing.assert_array_equal(controls.axes[1].lines[0].get_ydata(), serial_run.u[:, 1])
 
 
-def test_overlay_of_two_runs(result, other, close_figures):
-    fig = phase_figure([result, other], ["rho 0.5", "rho 0.9"])
+def test_overlay_of_two_runs(serial_run, other, close_figures):
+    fig = phase_figure([serial_run, other], ["rho 0.5", "rho 0.9"])
     close_figures.append(fig)
     (ax,) = fig.axes
     traj = [ln for ln in ax.lines if ln.get_label() in ("rho 0.5", "rho 0.9")]
     assert len(traj) == 2
     np.testing.assert_array_equal(traj[1].get_xdata(), other.beta[:, 0])
     assert len(traj[1].get_xdata()) == 60
-    fig = control_figure([result, other], ["a", "b"])
+    fig = control_figure([serial_run, other], ["a", "b"])
     close_figures.append(fig)
     assert [ln.get_label() for ln in fig.axes[0].lines] == ["a", "b"]
     # runs overlay by coordinate name: a run without a coordinate is left out of its axis
     renamed = dataclasses.replace(other, coordinate_names=["s", "joint1", "joint2", "joint3"])
-    fig = joint_figure([result, renamed], ["a", "b"])
+    fig = joint_figure([serial_run, renamed], ["a", "b"])
     close_figures.append(fig)
     assert [len(ax.lines) for ax in fig.axes] == [1, 2, 2, 2]
     np.testing.assert_array_equal(fig.axes[1].lines[1].get_ydata(), other.q[:, 1])
 
 
-def test_plot_command_overlays_runs(run_dir, other, tmp_path, capsys):
+def test_plot_command_overlays_runs(serial_run_dir, other, tmp_path, capsys):
     second = ffplanner.write_run(other, tmp_path / "rho09")
     out = tmp_path / "cmp"
-    assert main(["plot", str(run_dir), str(second), "--out", str(out)]) == 0
+    assert main(["plot", str(serial_run_dir), str(second), "--out", str(out)]) == 0
     for name in NAMES:
         _is_drawn_png(out / name)
     assert str(out / "phase.png") in capsys.readouterr().out
@@ -145,9 +136,9 @@ def test_plot_command_overlays_runs(run_dir, other, tmp_path, capsys):
     assert [p.name for p in paths] == NAMES
 
 
-def test_plot_command_bad_input(run_dir, tmp_path, capsys):
+def test_plot_command_bad_input(serial_run_dir, tmp_path, capsys):
     assert main(["plot", str(tmp_path / "missing")]) == 2
     assert "no such run folder" in capsys.readouterr().err
-    assert main(["plot", str(run_dir), "--labels", "a", "b", "--out", str(tmp_path / "x")]) == 2
+    assert main(["plot", str(serial_run_dir), "--labels", "a", "b", "--out", str(tmp_path / "x")]) == 2
     assert "expected one label per RUN_DIR" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()

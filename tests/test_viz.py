@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _viz_helpers import animation_tracks, decode, free_port, port_is_free, serial_run_dir
+from _viz_helpers import animation_tracks, decode, free_port, port_is_free
 
 from ffplanner import FFPlannerError
 from ffplanner.cli import main
@@ -37,52 +37,42 @@ T_END = 2.0  # serial reference horizon [s]
 
 
 @pytest.fixture(scope="module")
-def run_dir(tmp_path_factory) -> Path:
-    return serial_run_dir(tmp_path_factory.getbasetemp())
-
-
-@pytest.fixture(scope="module")
-def result(run_dir):
-    return load_run(run_dir)
-
-
-@pytest.fixture(scope="module")
-def scene_commands(result):
+def scene_commands(serial_run):
     vis = offline_visualizer()
     from ffplanner.viz import build_scene
 
-    build_scene(vis, result)
+    build_scene(vis, serial_run)
     return decode(vis.window.messages())
 
 
 # --------------------------------------------------------------------------- kinematics
-def test_placements_reproduce_the_outputs(result):
-    model, _ = robot_models(result)
-    P = joint_placements(result, model)
-    assert P.shape == (len(result.t), model.njoints, 4, 4)
+def test_placements_reproduce_the_outputs(serial_run):
+    model, _ = robot_models(serial_run)
+    P = joint_placements(serial_run, model)
+    assert P.shape == (len(serial_run.t), model.njoints, 4, 4)
     tip = frame_positions(model, P, "tip")
     cart = frame_positions(model, P, "cart")
-    # result.y was computed by the planner's System.output, an independent code path
-    np.testing.assert_allclose(cart[:, 0], result.y[:, 0], atol=1e-12)
-    np.testing.assert_allclose(tip[:, :2], result.y[:, 1:3], atol=1e-12)
+    # serial_run.y was computed by the planner's System.output, an independent code path
+    np.testing.assert_allclose(cart[:, 0], serial_run.y[:, 0], atol=1e-12)
+    np.testing.assert_allclose(tip[:, :2], serial_run.y[:, 1:3], atol=1e-12)
     np.testing.assert_allclose(tip[:, 2], 0.0, atol=1e-12)
 
 
-def test_desired_path_is_the_reference(result):
-    model, _ = robot_models(result)
-    paths = output_paths(result, model, joint_placements(result, model))
+def test_desired_path_is_the_reference(serial_run):
+    model, _ = robot_models(serial_run)
+    paths = output_paths(serial_run, model, joint_placements(serial_run, model))
     assert set(paths) == {"cart", "tip"}
     desired, achieved = paths["tip"]
-    np.testing.assert_array_equal(desired[:, :2], result.y_des[:, 1:3])
+    np.testing.assert_array_equal(desired[:, :2], serial_run.y_des[:, 1:3])
     # the reference case: upper half circle of centre (0, -1.5) m, radius 1 m
     np.testing.assert_allclose(np.hypot(desired[:, 0], desired[:, 1] + 1.5), 1.0, atol=1e-12)
     assert np.max(np.abs(achieved[:, :2] - desired[:, :2])) < 1e-9
 
 
-def test_absolute_coordinates_place_bodies_from_their_poses(result):
+def test_absolute_coordinates_place_bodies_from_their_poses(serial_run):
     """A result in absolute coordinates (x, y, theta per body) gives the same placements."""
-    model, _ = robot_models(result)
-    P = joint_placements(result, model)
+    model, _ = robot_models(serial_run)
+    P = joint_placements(serial_run, model)
     links = ["cart", "arm1", "arm2", "arm3"]
     cols, names = [], []
     for link in links:
@@ -91,21 +81,21 @@ def test_absolute_coordinates_place_bodies_from_their_poses(result):
         cols += [oMf[:, 0, 3], oMf[:, 1, 3], np.arctan2(oMf[:, 1, 0], oMf[:, 0, 0])]
         names += [f"{link}.x", f"{link}.y", f"{link}.theta"]
     q_abs = np.column_stack(cols)
-    absolute = dataclasses.replace(result, q=q_abs, coordinate_names=names,
-                                   meta={**result.meta, "formulation": "absolute"})
+    absolute = dataclasses.replace(serial_run, q=q_abs, coordinate_names=names,
+                                   meta={**serial_run.meta, "formulation": "absolute"})
     P_abs = joint_placements(absolute, model)
     np.testing.assert_allclose(P_abs, P, atol=1e-12)
 
 
-def test_unknown_coordinate_layout_is_a_clear_error(result):
-    model, _ = robot_models(result)
-    bad = dataclasses.replace(result, q=result.q[:, :3], coordinate_names=["a", "b", "c"])
+def test_unknown_coordinate_layout_is_a_clear_error(serial_run):
+    model, _ = robot_models(serial_run)
+    bad = dataclasses.replace(serial_run, q=serial_run.q[:, :3], coordinate_names=["a", "b", "c"])
     with pytest.raises(FFPlannerError, match="3 coordinates .* nq = 4"):
         joint_placements(bad, model)
 
 
 # ------------------------------------------------------------------------------- scene
-def test_scene_has_urdf_visuals_lines_and_whole_horizon_animation(result, scene_commands):
+def test_scene_has_urdf_visuals_lines_and_whole_horizon_animation(serial_run, scene_commands):
     objects = [c for c in scene_commands if c["type"] == "set_object"]
     geoms = [c["object"]["geometries"][0]["type"] for c in objects if c["object"].get("geometries")]
     # URDF visuals: rail and 3 arms are cylinders, the cart a box
@@ -116,21 +106,21 @@ def test_scene_has_urdf_visuals_lines_and_whole_horizon_animation(result, scene_
                                    for o in ("cart", "tip") for k in ("desired", "achieved"))
     tracks = animation_tracks(scene_commands)
     arm3 = tracks["/meshcat/ffplanner/robot/joint3"]
-    np.testing.assert_allclose(arm3["times"], result.t - result.t[0], atol=1e-9)
+    np.testing.assert_allclose(arm3["times"], serial_run.t - serial_run.t[0], atol=1e-9)
     assert arm3["times"][-1] == pytest.approx(T_END)  # pre- and post-actuation included
-    model, _ = robot_models(result)
-    P = joint_placements(result, model)
+    model, _ = robot_models(serial_run)
+    P = joint_placements(serial_run, model)
     np.testing.assert_allclose(arm3["position"], P[:, model.getJointId("joint3"), :3, 3], atol=1e-6)
     assert FPS > 0
 
 
-def test_urdf_without_visuals_gets_link_geometry(result, tmp_path):
+def test_urdf_without_visuals_gets_link_geometry(serial_run, tmp_path):
     from ffplanner.viz import build_scene
 
-    text = Path(result.meta["urdf"]).read_text()
+    text = Path(serial_run.meta["urdf"]).read_text()
     bare = tmp_path / "bare.urdf"
     bare.write_text(re.sub(r"<visual>.*?</visual>", "", text, flags=re.S))
-    res = dataclasses.replace(result, meta={**result.meta, "urdf": str(bare)})
+    res = dataclasses.replace(serial_run, meta={**serial_run.meta, "urdf": str(bare)})
     vis = offline_visualizer()
     build_scene(vis, res)
     cmds = decode(vis.window.messages())
@@ -142,28 +132,28 @@ def test_urdf_without_visuals_gets_link_geometry(result, tmp_path):
     assert len(spheres) == 4
 
 
-def test_loop_closures_are_drawn_at_both_frames(result):
+def test_loop_closures_are_drawn_at_both_frames(serial_run):
     from ffplanner.viz import build_scene
 
     # a closure between two frames that coincide (joint3 frame and arm3 body): markers coincide
-    res = dataclasses.replace(result, meta={**result.meta, "closures": [
+    res = dataclasses.replace(serial_run, meta={**serial_run.meta, "closures": [
         {"name": "c", "frames": ["joint3", "arm3"]}, ["cart", "tip"]]})
     vis = offline_visualizer()
     build_scene(vis, res)
     tracks = animation_tracks(decode(vis.window.messages()))
-    model, _ = robot_models(result)
-    P = joint_placements(result, model)
+    model, _ = robot_models(serial_run)
+    P = joint_placements(serial_run, model)
     a = tracks["/meshcat/ffplanner/closures/0_joint3_arm3/a"]["position"]
     b = tracks["/meshcat/ffplanner/closures/0_joint3_arm3/b"]["position"]
     np.testing.assert_allclose(a, frame_positions(model, P, "joint3"), atol=1e-6)
     np.testing.assert_allclose(b, a, atol=1e-6)
     tip = tracks["/meshcat/ffplanner/closures/1_cart_tip/b"]["position"]
-    np.testing.assert_allclose(tip[:, :2], result.y[:, 1:3], atol=1e-6)
+    np.testing.assert_allclose(tip[:, :2], serial_run.y[:, 1:3], atol=1e-6)
 
 
 # -------------------------------------------------------------------------------- page
-def test_plan_writes_a_self_contained_playback_page(run_dir):
-    page = (run_dir / "playback.html").read_text()
+def test_plan_writes_a_self_contained_playback_page(serial_run_dir):
+    page = (serial_run_dir / "playback.html").read_text()
     assert len(page) > 100_000 and "MeshCat.Viewer" in page and "set_animation" not in page[:100]
     # no resource is loaded from the network: every URL in the page is a data: URL or
     # an XML namespace name (never fetched)
@@ -178,15 +168,15 @@ def test_plan_writes_a_self_contained_playback_page(run_dir):
     assert fetched and all(f.startswith("data:") for f in fetched)
 
 
-def test_write_playback_html_is_atomic_and_readable(result, tmp_path):
-    out = write_playback_html(tmp_path / "sub" / "p.html", result)
+def test_write_playback_html_is_atomic_and_readable(serial_run, tmp_path):
+    out = write_playback_html(tmp_path / "sub" / "p.html", serial_run)
     assert out.is_file() and os.stat(out).st_mode & 0o044 == 0o044
     assert [p.name for p in out.parent.iterdir()] == ["p.html"]
 
 
-def test_view_html_option_writes_the_page(run_dir, tmp_path, capsys):
+def test_view_html_option_writes_the_page(serial_run_dir, tmp_path, capsys):
     out = tmp_path / "page.html"
-    assert main(["view", str(run_dir), "--html", str(out)]) == 0
+    assert main(["view", str(serial_run_dir), "--html", str(out)]) == 0
     assert out.stat().st_size > 100_000
     assert str(out) in capsys.readouterr().out
 
@@ -206,11 +196,11 @@ def test_missing_and_incomplete_run_folders(tmp_path, capsys):
     assert "missing result.npz" in capsys.readouterr().err
 
 
-def test_port_in_use_is_a_clear_error(result):
+def test_port_in_use_is_a_clear_error(serial_run):
     port = free_port()
-    with PlaybackServer(result, port=port):
+    with PlaybackServer(serial_run, port=port):
         with pytest.raises(FFPlannerError, match=rf"127\.0\.0\.1:{port}.*in use.*--port"):
-            PlaybackServer(result, port=port).start()
+            PlaybackServer(serial_run, port=port).start()
     assert port_is_free(port)
 
 
@@ -238,8 +228,8 @@ async def _receive_scene(url: str, expected: int | None = None, timeout: float =
     return got
 
 
-def test_live_server_serves_viewer_and_scene_then_releases_port(result):
-    server = PlaybackServer(result, port=free_port()).start()
+def test_live_server_serves_viewer_and_scene_then_releases_port(serial_run):
+    server = PlaybackServer(serial_run, port=free_port()).start()
     try:
         assert server.url.startswith("http://127.0.0.1:")
         bound = {sock.getsockname()[0] for sock in server._server._sockets.values()}
@@ -257,10 +247,11 @@ def test_live_server_serves_viewer_and_scene_then_releases_port(result):
     assert port_is_free(server.port)
 
 
-def test_view_command_serves_until_interrupted(run_dir):
+def test_view_command_serves_until_interrupted(serial_run_dir):
     port = free_port()
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen([sys.executable, "-m", "ffplanner", "view", str(run_dir), "--port", str(port)],
+    proc = subprocess.Popen([sys.executable, "-m", "ffplanner", "view", str(serial_run_dir),
+                             "--port", str(port)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
         line = proc.stdout.readline()
