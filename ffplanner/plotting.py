@@ -127,12 +127,8 @@ def servo_error_figure(results: Sequence[Result], labels: Sequence[str] | None =
         ax.set_ylabel(f"|{names[i]} err| [m]")
         _shade(ax, results[0])
         ax.grid(True, which="major", alpha=0.3)
-    axes[-1].set_xlabel("time t [s]")
-    axes[0].set_title(f"servo-constraint errors ({_caption(results)}; zeros at {ERROR_FLOOR:g} m)",
-                      fontsize=9)
-    _legend(axes[0], results)
-    fig.tight_layout()
-    return fig
+    return _finish_time_figure(
+        fig, axes, results, f"servo-constraint errors ({_caption(results)}; zeros at {ERROR_FLOOR:g} m)")
 
 
 def joint_figure(results: Sequence[Result], labels: Sequence[str] | None = None):
@@ -152,11 +148,7 @@ def joint_figure(results: Sequence[Result], labels: Sequence[str] | None = None)
         ax.set_ylabel(f"{names[i]}{tag}\n[{_unit(types, names[i], 'q')}]", fontsize=8)
         _shade(ax, results[0])
         ax.grid(True, alpha=0.3)
-    axes[-1].set_xlabel("time t [s]")
-    axes[0].set_title(f"joint coordinates ({_caption(results)})", fontsize=9)
-    _legend(axes[0], results)
-    fig.tight_layout()
-    return fig
+    return _finish_time_figure(fig, axes, results, f"joint coordinates ({_caption(results)})")
 
 
 def control_figure(results: Sequence[Result], labels: Sequence[str] | None = None):
@@ -175,11 +167,7 @@ def control_figure(results: Sequence[Result], labels: Sequence[str] | None = Non
             ax.set_ylabel(f"u {names[i]}\n[{_unit(types, names[i], 'u')}]", fontsize=8)
         _shade(ax, results[0])
         ax.grid(True, alpha=0.3)
-    axes[-1].set_xlabel("time t [s]")
-    axes[0].set_title(f"controls ({_caption(results)})", fontsize=9)
-    _legend(axes[0], results)
-    fig.tight_layout()
-    return fig
+    return _finish_time_figure(fig, axes, results, f"controls ({_caption(results)})")
 
 
 def phase_data(result: Result) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -235,6 +223,15 @@ def phase_figure(results: Sequence[Result], labels: Sequence[str] | None = None)
     if not names:
         axes[0].text(0.5, 0.5, "no passive joints", ha="center", va="center",
                      transform=axes[0].transAxes)
+    fig.tight_layout()
+    return fig
+
+
+def _finish_time_figure(fig, axes, results: Sequence[Result], title: str):
+    """Time axis label, title, legend (for overlays) and layout of a stacked time plot."""
+    axes[-1].set_xlabel("time t [s]")
+    axes[0].set_title(title, fontsize=9)
+    _legend(axes[0], results)
     fig.tight_layout()
     return fig
 
