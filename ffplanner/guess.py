@@ -74,7 +74,7 @@ def _closure_of_row(system, row: int) -> str:
 
 def check_closures(system, q: np.ndarray) -> None:
     """Raise :class:`AssemblyError` naming the first redundant closure (rank of ``B``)."""
-    if not system.nlam or not system.closures or not hasattr(system, "data"):
+    if not system.closures:
         return
     B = system.closure(q)[1]
     start, rank = 0, 0
