@@ -7,12 +7,15 @@ convention (``H d + g + Aᵀ y + Cᵀ z = 0``).
   updated in place (same sparsity); handles inequality rows.
 - :class:`KKTQP`: equality-only QPs by an LU of the KKT matrix, ordered node by node
   so it is banded (LAPACK band LU; SuperLU as fallback) and its cost linear in the horizon.
+- :class:`ffplanner.qp_basis.BasisQP`: equality-only QPs by a null-space method on a
+  basis of the equality Jacobian (half the band, half the size: the default).
+- :class:`ffplanner.qp_bounds.NullspaceQP`: with inequality rows (the default there).
 
-Why two: on this problem class the reduced Hessian has curvatures as small as the
+Why not ProxSuite: on this problem class the reduced Hessian has curvatures as small as the
 control regularization (``2 h ε ≈ 1e-10``), and ProxSuite's proximal iterations then
 either crawl (``ρ = 1e-6``) or break down numerically (``ρ ≤ 1e-8`` at N ≥ 400). The
-KKT solve is exact to rounding at every N. ``backend="auto"`` takes the KKT solve when
-the problem has no inequality rows and ProxSuite otherwise.
+KKT solve is exact to rounding at every N. ``backend="auto"`` takes the basis solve when
+the problem has no inequality rows and the null-space backend otherwise.
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
-BACKENDS = ("auto", "proxsuite", "kkt", "nullspace")  # nullspace: ffplanner.qp_bounds
+BACKENDS = ("auto", "proxsuite", "kkt", "basis", "nullspace")  # ffplanner.qp_basis, .qp_bounds
 
 _log = logging.getLogger(__name__)
 
@@ -112,6 +115,7 @@ class KKTQP:
         self.banded = banded
         self.refine_tol = 1e-14
         self._sig: tuple | None = None
+        self._solve_p = None
 
     # ------------------------------------------------------------ structure
     def _structure(self, H: sp.csc_matrix, A: sp.csc_matrix) -> None:
@@ -173,6 +177,7 @@ class KKTQP:
         if solve_p is None:
             return QPSolution(np.zeros(self.n), np.zeros(self.m), np.zeros(0), "failed",
                               attempts, time.perf_counter() - t0)
+        self._solve_p = solve_p
         sol = np.empty_like(rhs)
         sol[p] = solve_p(rhs[p])
         # one step of iterative refinement when the residual (by sparse products) asks
@@ -187,6 +192,18 @@ class KKTQP:
         status = "solved" if np.all(np.isfinite(sol)) else "failed"
         return QPSolution(sol[:self.n], sol[self.n:], np.zeros(0), status, attempts,
                           time.perf_counter() - t0)
+
+    def apply_inverse(self, rhs: np.ndarray) -> np.ndarray:
+        """``K⁻¹ rhs`` with the KKT matrix factorized by the last :meth:`solve`.
+
+        Args:
+            rhs: shape ``(n + m,)`` or ``(n + m, k)``, in the unknowns' order ``(d, y)``.
+        """
+        if self._solve_p is None:
+            raise RuntimeError("KKTQP.apply_inverse before a successful solve")
+        out = np.empty_like(rhs)
+        out[self.perm] = self._solve_p(np.asarray(rhs[self.perm], order="F"))
+        return out
 
     def _factor_band(self, data: np.ndarray, delta: float = 0.0):
         ab = self.ab

@@ -49,9 +49,11 @@ class SQPOptions:
         min_step: smallest step length tried before failing.
         second_order_correction: when the full step is rejected, try it once more with a
             second-order correction before backtracking (cures the Maratos effect).
-        qp_backend: ``"auto"`` (KKT solve without inequality rows, ``"nullspace"`` with
-            them: KKT solve + dense reduced QP, :mod:`ffplanner.qp_bounds`),
-            ``"proxsuite"`` (sparse ProxSuite) or ``"kkt"`` (see :mod:`ffplanner.qp`).
+        qp_backend: ``"auto"`` (``"basis"`` without inequality rows, ``"nullspace"`` with
+            them), ``"basis"`` (null-space solve on a basis of the equality Jacobian,
+            :mod:`ffplanner.qp_basis`), ``"nullspace"`` (KKT solve + dense reduced QP
+            for the bounds, :mod:`ffplanner.qp_bounds`), ``"kkt"`` (banded KKT LU) or
+            ``"proxsuite"`` (sparse ProxSuite; see :mod:`ffplanner.qp`).
     """
 
     max_iterations: int = 50
@@ -187,11 +189,15 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
         if qp is None:
             backend = opts.qp_backend
             if backend == "auto":
-                backend = "nullspace" if n_in else "kkt"
+                backend = "nullspace" if n_in else "basis"
             if backend == "nullspace":
                 from .qp_bounds import NullspaceQP
 
                 qp = NullspaceQP(nlp.var_node, nlp.row_node, n_in)
+            elif backend == "basis":
+                from .qp_basis import BasisQP
+
+                qp = BasisQP(nlp.var_node, nlp.row_node)
             elif backend == "proxsuite":
                 qp = ProxSuiteQP(n, n_eq, n_in, opts.qp_eps_abs, opts.qp_mu_eq, opts.qp_max_iter)
             else:

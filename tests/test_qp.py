@@ -1,0 +1,112 @@
+"""The equality-QP backends agree with each other and with a dense reference solve."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from factories import serial_task
+
+import ffplanner
+from ffplanner.guess import rigid_guess
+from ffplanner.planner import build
+from ffplanner.qp import KKTQP
+from ffplanner.qp_basis import BasisQP
+
+
+def _dense_reference(H, g, A, b):
+    """The KKT system solved densely (the QPs here are small enough)."""
+    n, m = A.shape[1], A.shape[0]
+    K = np.block([[H.toarray(), A.T.toarray()], [A.toarray(), np.zeros((m, m))]])
+    sol = np.linalg.solve(K, np.concatenate([-g, b]))
+    return sol[:n], sol[n:]
+
+
+@pytest.fixture(scope="module")
+def serial_qp():
+    """The first SQP subproblem of the serial task at N = 40 (from the rigid guess)."""
+    task = serial_task(nodes=40)
+    nlp = build(task.problem, task.transcription)
+    x = rigid_guess(nlp, task.problem.seed)
+    g = nlp.objective_gradient(x)
+    c, A = nlp.constraints_and_jacobian(x)
+    H = nlp.lagrangian_hessian(x, np.zeros(nlp.n_eq))
+    return nlp, sp.csc_matrix(H), g, sp.csc_matrix(A), -c
+
+
+def _kkt_residual(H, g, A, b, d, y):
+    return max(np.abs(H @ d + g + A.T @ y).max(), np.abs(A @ d - b).max())
+
+
+def test_basis_qp_matches_kkt_and_dense(serial_qp):
+    nlp, H, g, A, b = serial_qp
+    d_ref, y_ref = _dense_reference(H, g, A, b)
+    kkt = KKTQP(nlp.var_node, nlp.row_node).solve(H, g, A, b)
+    qp = BasisQP(nlp.var_node, nlp.row_node)
+    first = qp.solve(H, g, A, b)      # basis picked by the band LU of Aᵀ
+    assert (qp.kkt_solves, qp.basis_solves) == (0, 1)
+    assert len(qp.free) == nlp.n - nlp.n_eq == 8
+    # the robust pick (null space through the KKT LU, pivoted QR)
+    robust = BasisQP(nlp.var_node, nlp.row_node)
+    robust._lu_tried = True
+    second = robust.solve(H, g, A, b)   # by the KKT LU, which also picks the basis
+    third = robust.solve(H, g, A, b)    # by that basis
+    assert (robust.kkt_solves, robust.basis_solves) == (1, 1)
+    for s in (kkt, first, second, third):
+        assert s.status == "solved"
+        assert _kkt_residual(H, g, A, b, s.d, s.y) < 1e-10
+        # the reduced Hessian spans curvatures 1e-11 .. 1e-7: agreement to ~1e-7 relative
+        assert np.abs(s.d - d_ref).max() <= 1e-6 * np.abs(d_ref).max()
+        assert np.abs(s.y - y_ref).max() <= 1e-6 * np.abs(y_ref).max()
+
+
+def test_basis_qp_falls_back_when_its_basis_goes_singular():
+    rng = np.random.default_rng(3)
+    n, m = 12, 9
+    var_node = np.repeat(np.arange(4), 3)
+    row_node = np.repeat(np.arange(3), 3)
+    A = sp.random(m, n, density=0.6, random_state=4, format="csc") + sp.eye(m, n, format="csc")
+    A = sp.csc_matrix(A)
+    A.sum_duplicates()
+    H = sp.csc_matrix(np.diag(rng.uniform(1.0, 2.0, n)))
+    g, b = rng.standard_normal(n), rng.standard_normal(m)
+    qp = BasisQP(var_node, row_node)
+    qp.solve(H, g, A, b)
+    assert qp.basis_solves == 1
+    basic = np.setdiff1d(np.arange(n), qp.free)
+    # same pattern, but a basic column becomes zero: A_B is singular, A is still full rank
+    A2 = A.copy()
+    j = basic[0]
+    A2.data[A2.indptr[j]:A2.indptr[j + 1]] = 0.0
+    d_ref, y_ref = _dense_reference(H, g, A2, b)
+    s = qp.solve(H, g, A2, b)
+    assert s.status == "solved" and qp.kkt_solves == 1 and qp.basis_solves == 1
+    assert np.allclose(s.d, d_ref, atol=1e-10) and np.allclose(s.y, y_ref, atol=1e-10)
+    assert j in qp.free   # the new basis frees the column that went to zero
+    s = qp.solve(H, g, A2, b)
+    assert qp.basis_solves == 2 and np.allclose(s.d, d_ref, atol=1e-10)
+
+
+def test_many_free_directions_stay_with_the_kkt_lu(serial_qp):
+    nlp, H, g, A, b = serial_qp
+    qp = BasisQP(nlp.var_node, nlp.row_node, max_free=4)
+    for _ in range(2):
+        s = qp.solve(H, g, A, b)
+    assert qp.basis_solves == 0 and qp.kkt_solves == 2 and s.status == "solved"
+    assert _kkt_residual(H, g, A, b, s.d, s.y) < 1e-10
+
+
+@pytest.mark.parametrize("formulation", ["minimal", "absolute"])
+def test_sqp_backends_agree(formulation):
+    task = serial_task(nodes=40, formulation=formulation)
+    results = {}
+    for backend in ("basis", "kkt"):
+        t = replace(task, solver=replace(task.solver, qp_backend=backend))
+        results[backend] = ffplanner.plan(t)
+    a, k = results["basis"], results["kkt"]
+    assert a.converged and k.converged
+    assert a.iterations == k.iterations
+    assert abs(a.objective - k.objective) <= 1e-9 * abs(k.objective)
+    assert np.abs(a.u - k.u).max() <= 1e-6 * np.abs(k.u).max()
