@@ -127,10 +127,10 @@ class BasisQP:
         _, piv, info = sla.lapack.dgbtrf(ab, kl, ku, m=n, overwrite_ab=True)
         if info != 0:
             return None
-        order = np.arange(n)
-        for i, p in enumerate(piv[:m]):   # the row interchanges, in turn (0-based)
+        order = list(range(n))
+        for i, p in enumerate(piv[:m].tolist()):   # the row interchanges, in turn (0-based)
             order[i], order[p] = order[p], order[i]
-        return np.sort(cols[order[m:]])
+        return np.sort(cols[np.array(order[m:], dtype=np.int64)])
 
     def _free_by_null_space(self, A: sp.csc_matrix) -> np.ndarray | None:
         """Free unknowns from a null-space basis projected by the last KKT factorization:

@@ -230,6 +230,7 @@ class System:
             self._output_slots.append((o, slice(i, i + o.size),
                                        np.array(o.rows) if o.plain else None))
             i += o.size
+        self._fast_outputs = self._fast_output_setup()
         _log.debug("system %s: nq=%d nv=%d nu=%d ny=%d", name, self.nq, self.nv, self.nu, self.ny)
 
     # ------------------------------------------------------------------ names
@@ -328,6 +329,28 @@ class System:
                 y[sl] = self._out_value(o)
                 Jy[sl] = self._out_jacobian(o)
 
+    def _fast_output_setup(self) -> tuple | None:
+        """For outputs that are all world-frame positions: per output, the parent joint
+        (index into a list of distinct joints), the frame's offset in that joint's frame
+        and the velocity columns of the joint's support (``None`` otherwise)."""
+        if not self.outputs or any(rows is None for _, _, rows in self._output_slots):
+            return None
+        joints: list[int] = []
+        per_output = []
+        for o, sl, rows in self._output_slots:
+            frame = self.model.frames[o.frame_id]
+            j = int(frame.parentJoint)
+            if j not in joints:
+                joints.append(j)
+            support = np.zeros(self.nv, dtype=bool)
+            for sj in self.model.supports[j]:
+                if sj > 0:
+                    jm = self.model.joints[sj]
+                    support[jm.idx_v:jm.idx_v + jm.nv] = True
+            per_output.append((joints.index(j), frame.placement.translation.copy(), support,
+                               sl, rows))
+        return joints, per_output
+
     def evaluate_nodes(self, Q: np.ndarray, V: np.ndarray, QDD: np.ndarray, U: np.ndarray,
                        R: np.ndarray, DQ: np.ndarray, DV: np.ndarray, M: np.ndarray,
                        Y: np.ndarray, JY: np.ndarray) -> None:
@@ -340,22 +363,49 @@ class System:
             return
         model, data = self.model, self.data
         rnea_d = pin.computeRNEADerivatives
-        jacs, frames, get_j = pin.computeJointJacobians, pin.updateFramePlacements, pin.getFrameJacobian
-        lwa = pin.LOCAL_WORLD_ALIGNED
-        slots = self._output_slots
-        for k in range(len(Q)):
-            q = Q[k]
-            DQ[k], DV[k], M[k] = rnea_d(model, data, q, V[k], QDD[k])
-            R[k] = data.tau
-            jacs(model, data, q)
-            frames(model, data)
-            for o, sl, rows in slots:
-                if rows is not None:
-                    Y[k, sl] = data.oMf[o.frame_id].translation[rows]
-                    JY[k, sl] = get_j(model, data, o.frame_id, lwa)[rows]
-                else:
-                    Y[k, sl] = self._out_value(o)
-                    JY[k, sl] = self._out_jacobian(o)
+        if self._fast_outputs is not None:
+            # positions only: computeRNEADerivatives fills data.J (world frame) and data.oMi;
+            # the frame positions and Jacobians follow vectorized over the nodes
+            joints, per_output = self._fast_outputs
+            N = len(Q)
+            Jw = np.empty((N, 6, self.nv))
+            T = np.empty((N, len(joints), 4, 4))
+            oMi = data.oMi
+            for k in range(N):
+                DQ[k], DV[k], M[k] = rnea_d(model, data, Q[k], V[k], QDD[k])
+                R[k] = data.tau
+                Jw[k] = data.J
+                for i, j in enumerate(joints):
+                    T[k, i] = oMi[j].homogeneous
+            for i, offset, support, sl, rows in per_output:
+                p = T[:, i, :3, :3] @ offset + T[:, i, :3, 3]                  # (N, 3)
+                # LOCAL_WORLD_ALIGNED linear part: v_f = v_o + ω × p_f
+                w = Jw[:, 3:, :]
+                Jl = Jw[:, :3, :].copy()
+                Jl[:, 0] += w[:, 1] * p[:, 2, None] - w[:, 2] * p[:, 1, None]
+                Jl[:, 1] += w[:, 2] * p[:, 0, None] - w[:, 0] * p[:, 2, None]
+                Jl[:, 2] += w[:, 0] * p[:, 1, None] - w[:, 1] * p[:, 0, None]
+                Jl[:, :, ~support] = 0.0
+                Y[:, sl] = p[:, rows]
+                JY[:, sl] = Jl[:, rows]
+        else:
+            jacs, frames, get_j = (pin.computeJointJacobians, pin.updateFramePlacements,
+                                   pin.getFrameJacobian)
+            lwa = pin.LOCAL_WORLD_ALIGNED
+            slots = self._output_slots
+            for k in range(len(Q)):
+                q = Q[k]
+                DQ[k], DV[k], M[k] = rnea_d(model, data, q, V[k], QDD[k])
+                R[k] = data.tau
+                jacs(model, data, q)
+                frames(model, data)
+                for o, sl, rows in slots:
+                    if rows is not None:
+                        Y[k, sl] = data.oMf[o.frame_id].translation[rows]
+                        JY[k, sl] = get_j(model, data, o.frame_id, lwa)[rows]
+                    else:
+                        Y[k, sl] = self._out_value(o)
+                        JY[k, sl] = self._out_jacobian(o)
         R -= U @ self.A.T
         R += self.D * V
         if self._elastic:

@@ -119,3 +119,27 @@ def test_gauss_newton_hessian_is_objective_hessian():
     H = nlp.lagrangian_hessian(x, rng.normal(size=nlp.n_eq)).toarray()
     H_fd = _fd(nlp.objective_gradient, x)
     assert np.allclose(H, H_fd, atol=1e-9)
+
+
+@pytest.mark.parametrize("robot", ["serial_cart", "ur5_elastic", "fourbar"])
+def test_batch_node_evaluation_matches_node_by_node(robot):
+    """The batch path (vectorized frame positions and Jacobians from data.J and data.oMi
+    for position outputs; Pinocchio's frame calls otherwise) against the single-node one."""
+    from factories import ROOT
+
+    from ffplanner.system import System
+
+    s = System.from_file(ROOT / "robots" / robot / "system.yaml")
+    n, nv = 6, s.nv
+    states = [_state(s, seed) for seed in range(n)]
+    Q, V, QDD, U = (np.array([st[i] for st in states]) for i in range(4))
+    shapes = [(n, nv), (n, nv, nv), (n, nv, nv), (n, nv, nv), (n, s.ny), (n, s.ny, nv)]
+    batch = [np.full(sh, np.nan) for sh in shapes]
+    single = [np.full(sh, np.nan) for sh in shapes]
+    s.evaluate_nodes(Q, V, QDD, U, *batch)
+    for k in range(n):
+        s.evaluate_node(Q[k], V[k], QDD[k], U[k], *[a[k] for a in single])
+    for a, b in zip(batch, single, strict=True):
+        assert np.allclose(a, b, atol=1e-12, rtol=1e-12)
+    # and the output Jacobian is the derivative of the output
+    assert np.allclose(batch[5][0], _fd(s.output, Q[0]), atol=1e-7)
