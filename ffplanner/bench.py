@@ -482,6 +482,7 @@ class BenchConfig:
     """What ``ffplanner bench`` runs."""
 
     serial_nodes: int = 100
+    serial_repeats: int = 9    # N = 100 is cheap: more repeats steady the median on a shared machine
     repeats: int = 5
     solvers: tuple[str, ...] = ("ffplanner", "casadi_sx", "ipopt_ffnlp")
     peer_nodes: tuple[int, ...] = (400, 1600)
@@ -495,7 +496,7 @@ class BenchConfig:
     @classmethod
     def smoke(cls) -> BenchConfig:
         """A tiny configuration that keeps the benchmark working (CI)."""
-        return cls(serial_nodes=20, repeats=1, peer_nodes=(), peer_repeats=1,
+        return cls(serial_nodes=20, serial_repeats=1, repeats=1, peer_nodes=(), peer_repeats=1,
                    horizon_nodes=(20, 40), fit_from=20, dof_segments=(2, 3), dof_nodes=20,
                    dof_repeats=1)
 
@@ -516,7 +517,7 @@ def run_benchmarks(cfg: BenchConfig, sections: tuple[str, ...] = ("serial", "pee
                            "machine": {"platform": platform.platform(), "cpus": _cpus()},
                            "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     if "serial" in sections:
-        runs = compare_serial(cfg.serial_nodes, cfg.repeats, cfg.solvers, progress=progress)
+        runs = compare_serial(cfg.serial_nodes, cfg.serial_repeats, cfg.solvers, progress=progress)
         rep["serial"] = {"nodes": cfg.serial_nodes, "runs": [_run_dict(r) for r in runs],
                          "ratios": ratios(runs)}
     if "peers" in sections and cfg.peer_nodes:
@@ -543,7 +544,7 @@ def _cpus() -> int:
 
 
 # ---------------------------------------------------------------- Markdown
-_NAMES = {"ffplanner": "ffplanner (SQP, band KKT)",
+_NAMES = {"ffplanner": "ffplanner (SQP, basis QP)",
           "casadi_sx": "peer a: CasADi SX by hand + IPOPT",
           "ipopt_ffnlp": "peer b: ffplanner NLP + IPOPT"}
 

@@ -17,12 +17,17 @@ square. Splitting the unknowns into ``m`` basic and ``r`` free ones,
 
 Which ``r`` unknowns are free decides how well ``A_B`` is conditioned: the problem is
 non-minimum-phase, and freeing the wrong ones (say, all at the first node) makes ``A_B``
-an unstable forward simulation, exponentially ill-conditioned. They are picked once,
-globally: the first QP is solved by the KKT LU (:class:`ffplanner.qp.KKTQP`), whose
-factorization also projects ``r + 4`` random vectors onto ``null(A)``; a column-pivoted
-QR of that basis picks the ``r`` unknowns along which the null space is best resolved.
+an unstable forward simulation, exponentially ill-conditioned. The robust pick is
+global: a QP is solved by the KKT LU (:class:`ffplanner.qp.KKTQP`), whose factorization
+also projects ``r + 2`` random vectors onto ``null(A)``; a column-pivoted QR of that
+basis picks the ``r`` unknowns along which the null space is best resolved.
 Every solve checks its residuals and falls back to the KKT LU (and picks the free
-unknowns again) when they are not at rounding level.
+unknowns again) when they are not at rounding level. Problems with many DOF per node
+(a half-band of ``A`` over 48) or many free directions stay with the KKT LU throughout.
+
+The first pick is cheap: a band LU with partial pivoting of ``Aᵀ`` (unknowns in node
+order) takes as basic the unknowns it pivots on. On the serial case it frees the same
+nodes as the null-space pick and gives ``A_B`` the same condition number (1.2e9, measured).
 """
 
 from __future__ import annotations
@@ -33,7 +38,6 @@ import time
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
-import scipy.sparse.linalg as spl
 
 from .qp import _BAND_MAX, KKTQP, QPSolution, _canonical_csc
 
@@ -119,8 +123,14 @@ class BasisQP:
         tj = row_pos[A.indices]
         kl = int(max((ti - tj).max(initial=0), 0))
         ku = int(max((tj - ti).max(initial=0), 0))
-        if max(kl, ku) > _BAND_MAX or self.r == 0:
-            return np.zeros(0, dtype=np.int64) if self.r == 0 else None
+        if max(kl, ku) > _BAND_MAX:
+            # many DOF per node: A_B would be as wide, and its LU (LAPACK or SuperLU) no
+            # faster than the KKT LU by SuperLU (measured on the flexible link, n = 16)
+            _log.debug("Aᵀ band kl=%d ku=%d: the KKT LU solves these QPs", kl, ku)
+            self.usable = False
+            return None
+        if self.r == 0:
+            return np.zeros(0, dtype=np.int64)
         ldab = 2 * kl + ku + 1
         ab = np.zeros((ldab, m), order="F")
         ab.ravel(order="F")[tj * ldab + (kl + ku + ti - tj)] = A.data
@@ -154,7 +164,7 @@ class BasisQP:
         return np.sort(_pivot_rows(Ur))
 
     def _build_basis(self, A: sp.csc_matrix, free: np.ndarray) -> None:
-        """Band (or SuperLU) structure of ``A_B`` and the scatter maps for ``free``."""
+        """Band structure of ``A_B`` and the scatter maps for ``free``."""
         n, m = self.n, self.m
         basic = np.setdiff1d(np.arange(n), free)
         rows = np.argsort(self.row_node, kind="stable")             # band order of the rows
@@ -172,14 +182,13 @@ class BasisQP:
         ku = int(max(-diff.min(initial=0), 0))
         self.kl, self.ku = kl, ku
         self.sel_b = np.flatnonzero(in_b)
-        # band LU (LAPACK gbtrf) up to a half-band of 48 as in KKTQP; SuperLU beyond
-        self.use_band = max(kl, ku) <= _BAND_MAX
-        if self.use_band:
-            self.ldab = 2 * kl + ku + 1
-            self.pos_b = j[in_b] * self.ldab + (kl + ku + diff)
-            self.ab = np.zeros((self.ldab, m), order="F")
-        else:
-            self.ij_b = (i[in_b], j[in_b])
+        if max(kl, ku) > _BAND_MAX:
+            _log.debug("basis band kl=%d ku=%d: the KKT LU solves these QPs", kl, ku)
+            self.usable = False
+            return
+        self.ldab = 2 * kl + ku + 1
+        self.pos_b = j[in_b] * self.ldab + (kl + ku + diff)
+        self.ab = np.zeros((self.ldab, m), order="F")
         free_pos = np.full(n, -1, dtype=np.int64)
         free_pos[free] = np.arange(len(free))
         fp = free_pos[col_of]
@@ -187,30 +196,20 @@ class BasisQP:
         self.pos_f = i[self.sel_f] * max(len(free), 1) + fp[self.sel_f]
         self.rows, self.cols, self.free = rows, cols, free
         self._sig = (A.indptr.copy(), A.indices.copy())
-        _log.debug("basis QP: %d free unknowns, A_B band kl=%d ku=%d (%s)", len(free), kl, ku,
-                   "LAPACK gbtrf" if self.use_band else "SuperLU")
+        _log.debug("basis QP: %d free unknowns, A_B band kl=%d ku=%d", len(free), kl, ku)
 
     def _factor(self, values: np.ndarray):
-        """LU of ``A_B`` from its values; ``(solve, solve_transposed)`` or ``None`` if singular."""
-        m = self.m
-        if self.use_band:
-            ab = self.ab
-            ab.fill(0.0)
-            ab.ravel(order="F")[self.pos_b] = values
-            lub, piv, info = sla.lapack.dgbtrf(ab, self.kl, self.ku, overwrite_ab=True)
-            if info != 0:
-                _log.debug("basis LU singular (info %d)", info)
-                return None
-            kl, ku = self.kl, self.ku
-            return (lambda v: sla.lapack.dgbtrs(lub, kl, ku, v, piv)[0],
-                    lambda v: sla.lapack.dgbtrs(lub, kl, ku, v, piv, trans=1)[0])
-        AB = sp.csc_matrix((values, self.ij_b), shape=(m, m))
-        try:
-            lu = spl.splu(AB, permc_spec="COLAMD", diag_pivot_thresh=0.1)
-        except RuntimeError:
-            _log.debug("basis LU singular (SuperLU)")
+        """Band LU of ``A_B`` from its values; ``(solve, solve_transposed)`` or ``None``."""
+        ab = self.ab
+        ab.fill(0.0)
+        ab.ravel(order="F")[self.pos_b] = values
+        lub, piv, info = sla.lapack.dgbtrf(ab, self.kl, self.ku, overwrite_ab=True)
+        if info != 0:
+            _log.debug("basis LU singular (info %d)", info)
             return None
-        return lu.solve, lambda v: lu.solve(v, trans="T")
+        kl, ku = self.kl, self.ku
+        return (lambda v: sla.lapack.dgbtrs(lub, kl, ku, v, piv)[0],
+                lambda v: sla.lapack.dgbtrs(lub, kl, ku, v, piv, trans=1)[0])
 
     def _same_pattern(self, A: sp.csc_matrix) -> bool:
         ap, ai = self._sig

@@ -39,7 +39,7 @@ def run(args) -> int:
     if args.repeats is not None:
         if args.repeats < 1:
             raise ConfigError(f"got {args.repeats}", field="--repeats", expected="an integer >= 1")
-        cfg.repeats = cfg.dof_repeats = cfg.peer_repeats = args.repeats
+        cfg.repeats = cfg.serial_repeats = cfg.dof_repeats = cfg.peer_repeats = args.repeats
     sections = tuple(s.strip() for s in args.sections.split(",") if s.strip())
     bad = [s for s in sections if s not in SECTIONS]
     if bad:
