@@ -121,6 +121,21 @@ def _arm_masks(img: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return blue, orange
 
 
+def _drawn_screenshot(page: Path, t: float, tmp: Path, proxy: RecordingProxy,
+                      attempts: int = 3) -> np.ndarray:
+    """A screenshot once the scene is drawn: SwiftShader on a loaded 2-core machine can
+    miss the virtual-time budget and capture a scene not yet drawn (one failure of this
+    test in about ten suite runs), so such a picture is taken again, at most ``attempts``
+    times; a page
+    that never draws still fails the test."""
+    for i in range(attempts):
+        img = screenshot(page, t, tmp / f"t{t}-{i}.png", proxy, tmp / f"profile{t}-{i}")
+        blue, orange = _arm_masks(img)
+        if blue.sum() > 800 and orange.sum() > 200:
+            break
+    return img
+
+
 @pytest.fixture(scope="module")
 def shots(tmp_path_factory, serial_run_dir):
     chromium()
@@ -129,7 +144,7 @@ def shots(tmp_path_factory, serial_run_dir):
     tmp = tmp_path_factory.mktemp("browser")
     proxy, control = RecordingProxy(), RecordingProxy()
     try:
-        imgs = {t: screenshot(page, t, tmp / f"t{t}.png", proxy, tmp / f"profile{t}") for t in TIMES}
+        imgs = {t: _drawn_screenshot(page, t, tmp, proxy) for t in TIMES}
         # control: a page that does load something from the network is caught by the proxy
         leaky = tmp / "leaky.html"
         leaky.write_text('<html><body><img src="http://ffplanner-test.invalid/pixel.png"></body></html>')
