@@ -126,8 +126,7 @@ def _drawn_screenshot(page: Path, t: float, tmp: Path, proxy: RecordingProxy,
     """A screenshot once the scene is drawn: SwiftShader on a loaded 2-core machine can
     miss the virtual-time budget and capture a scene not yet drawn (one failure of this
     test in about ten suite runs), so such a picture is taken again, at most ``attempts``
-    times; a page
-    that never draws still fails the test."""
+    times; a page that never draws still fails the test."""
     for i in range(attempts):
         img = screenshot(page, t, tmp / f"t{t}-{i}.png", proxy, tmp / f"profile{t}-{i}")
         blue, orange = _arm_masks(img)
