@@ -16,6 +16,7 @@ from .errors import ConfigError, UnknownNameError
 from .limits import Limits, Rest, parse_limits, parse_rest
 from .objectives import OBJECTIVES, ControlEffort, Objective, PassiveMotion
 from .paths import PATH_TYPES, Arc, Arc3, Hold, Horizon, Line, Reference, Samples, Spline, time_law
+from .qp import BACKENDS
 from .scheme import GeneralizedAlpha
 from .sqp import SQPOptions
 from .system import System
@@ -65,7 +66,7 @@ class Task:
     source: str | None = None
 
     def override(self, *, nodes: int | None = None, rho_inf: float | None = None,
-                 formulation: str | None = None) -> Task:
+                 formulation: str | None = None, stabilized: bool | None = None) -> Task:
         """A copy with the command-line overrides applied (validated)."""
         task = self
         if nodes is not None:
@@ -77,6 +78,9 @@ class Task:
                 raise ConfigError(f"got {rho_inf!r}", field="--rho-inf", expected="a number in [0, 1]")
             task = replace(task, transcription=replace(task.transcription,
                                                        scheme=GeneralizedAlpha(float(rho_inf))))
+        if stabilized is not None:
+            task = replace(task, transcription=replace(task.transcription,
+                                                       stabilized=bool(stabilized)))
         if formulation is not None:
             if formulation not in FORMULATIONS:
                 raise ConfigError(f"got {formulation!r}", field="--formulation",
@@ -198,7 +202,7 @@ def load_task(path: str | FsPath, system: System | None = None) -> Task:
             raise ConfigError(str(exc).split(": ", 1)[-1], file=path, field=f"objective[{i}]") from None
         objectives.append(obj)
     ssec = sec.section("scheme", {})
-    ssec.check_keys(["type", "rho_inf"])
+    ssec.check_keys(["type", "rho_inf", "stabilized"])
     ssec.string("type", "generalized-alpha", choices=["generalized-alpha"])
     scheme = GeneralizedAlpha(ssec.number("rho_inf", 0.5, low=0.0, high=1.0))
     rsec = sec.section("regularization", {})
@@ -206,13 +210,19 @@ def load_task(path: str | FsPath, system: System | None = None) -> Task:
     solver_sec = sec.section("solver", {})
     solver_sec.check_keys(["max_iterations", "tol_constraint", "tol_stationarity", "hessian",
                            "convexify", "qp_eps_abs", "line_search", "qp_backend"])
+    stabilized = ssec.boolean("stabilized", False)
+    hessian = solver_sec.string("hessian", "gauss-newton", choices=["exact", "gauss-newton"])
+    if stabilized and hessian == "exact":
+        raise ssec.error("stabilized", "the stabilized servo constraints have no exact Hessian here",
+                         expected="false, or solver.hessian: gauss-newton")
     transcription = TranscriptionOptions(
         scheme=scheme,
         consistent_start=rsec.boolean("consistent_start", True),
         control_regularization=rsec.number("control", 1e-8, low=0.0),
         multiplier_regularization=rsec.number("multipliers", 1e-6, low=0.0),
-        hessian=solver_sec.string("hessian", "gauss-newton", choices=["exact", "gauss-newton"]),
-        convexify=solver_sec.boolean("convexify", False))
+        hessian=hessian,
+        convexify=solver_sec.boolean("convexify", False),
+        stabilized=stabilized)
     solver = SQPOptions(
         max_iterations=solver_sec.number("max_iterations", 50, integer=True, low=1),
         tol_constraint=solver_sec.number("tol_constraint", 1e-10, low=0.0, low_open=True),
@@ -220,7 +230,7 @@ def load_task(path: str | FsPath, system: System | None = None) -> Task:
         qp_eps_abs=solver_sec.number("qp_eps_abs", 1e-9, low=0.0, low_open=True),
         line_search=solver_sec.boolean("line_search", True),
         qp_backend=solver_sec.string("qp_backend", "auto",
-                                     choices=["auto", "proxsuite", "kkt", "nullspace"]))
+                                     choices=list(BACKENDS)))
     gsec = sec.section("initial_guess", {})
     gsec.check_keys(["seed"])
     seed_sec = gsec.section("seed", {})

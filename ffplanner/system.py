@@ -563,6 +563,41 @@ class System:
                 H[:, j] += w_rot @ (Jp - Jm) / (2 * step)
         return 0.5 * (H + H.T)
 
+    def output_second_derivatives(self, q: np.ndarray, v: np.ndarray, w: np.ndarray,
+                                  step: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+        """``∂(J_y(q) v)/∂q`` (ny, nv) and ``Σ_i w_i ∂²y_i/∂q²`` (nv, nv) from one
+        kinematic-Hessian pass (the stabilized servo rows need both); orientation and
+        relative rows by central differences of their analytic Jacobian."""
+        model, data = self.model, self.data
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        pin.computeJointKinematicHessians(model, data, q)
+        dJv = np.zeros((self.ny, self.nv))
+        H = np.zeros((self.nv, self.nv))
+        rot_rows = []
+        i = 0
+        for o in self.outputs:
+            if not o.plain:
+                rot_rows.extend(range(i, i + o.size))
+                i += o.size
+                continue
+            Hk = pin.getFrameKinematicHessian(model, data, o.frame_id, pin.LOCAL_WORLD_ALIGNED)
+            Hk = Hk.ravel(order="C").reshape((6, self.nv, self.nv), order="F")
+            for r in o.rows:      # Hk[r, j, k] = ∂J[r, j]/∂q_k
+                dJv[i] = v @ Hk[r]
+                H += w[i] * Hk[r]
+                i += 1
+        if rot_rows:
+            rows = np.array(rot_rows)
+            for j in range(self.nv):
+                e = np.zeros(self.nv)
+                e[j] = step
+                dJ = (self.output_and_jacobian(pin.integrate(model, q, e))[1]
+                      - self.output_and_jacobian(pin.integrate(model, q, -e))[1])[rows] / (2 * step)
+                dJv[rows, j] = dJ @ v
+                H[:, j] += w[rows] @ dJ
+        return dJv, 0.5 * (H + H.T)
+
     def frame_velocity_drift(self, q: np.ndarray, v: np.ndarray, step: float = 1e-6) -> np.ndarray:
         """``J̇ v`` for the outputs (acceleration of ``y`` at ``qdd = 0``), shape (ny,)
         [m/s² or rad/s²]. Orientation rows: ``d/dt(Jlog3) ω + Jlog3 ω̇``, the first

@@ -65,6 +65,17 @@ def test_bad_files(robot, tmp_path, capsys, fname, old, new, words):
     assert [p.name for p in tmp_path.iterdir()] == ["robot"]  # nothing half-written
 
 
+def test_stabilized_needs_gauss_newton(robot, tmp_path, capsys):
+    _edit(robot / "task.yaml", "rho_inf: 0.5}", "rho_inf: 0.5, stabilized: true}")
+    _edit(robot / "task.yaml", "solver: {", "solver: {hessian: exact, ")
+    out = tmp_path / "run"
+    code, err = _plan(capsys, robot / "task.yaml", out)
+    assert code == 2 and err.count("\n") == 1, err
+    for w in ("task.yaml", "scheme.stabilized", "gauss-newton"):
+        assert w in err, (w, err)
+    assert not out.exists()
+
+
 def test_missing_task(tmp_path, capsys):
     code, err = _plan(capsys, tmp_path / "none.yaml", tmp_path / "run")
     assert code == 2 and "none.yaml" in err and "not found" in err

@@ -155,7 +155,9 @@ def shots(tmp_path_factory, serial_run_dir):
 
 
 def _page_requests(requests: list[str]) -> list[str]:
-    return [r for r in requests if not r.startswith(BROWSER_OWN)]
+    # '' is a connection closed before any byte was sent (Chromium's speculative
+    # preconnect, seen once): it names no resource and transfers nothing
+    return [r for r in requests if r and not r.startswith(BROWSER_OWN)]
 
 
 def test_robot_is_drawn_and_moves(shots):

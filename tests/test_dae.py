@@ -119,6 +119,17 @@ def test_fourbar_both_formulations_agree():
     assert ra.objective == pytest.approx(rm.objective, rel=1e-3)
 
 
+def test_fourbar_stabilized_both_formulations_agree():
+    """With the stabilized servo constraints both formulations reach the same J to 1e-6
+    (measured 1.0e-6; 4.5e-5 without): the index-3 error differs between coordinates."""
+    task = ffplanner.load_task(FOURBAR / "task.yaml").override(stabilized=True)
+    rm = ffplanner.plan(task)
+    ra = ffplanner.plan(task.override(formulation="absolute"))
+    assert rm.converged and ra.converged
+    assert ra.objective == pytest.approx(rm.objective, rel=1e-5)
+    assert np.linalg.norm(rm.u - ra.u) / np.linalg.norm(rm.u) < 2e-3  # measured 8.8e-4
+
+
 # ------------------------------------------------------------------ bad input
 @pytest.fixture()
 def fourbar(tmp_path):

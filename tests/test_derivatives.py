@@ -1,5 +1,7 @@
 """Every analytic derivative against central finite differences at seeded random states."""
 
+from dataclasses import replace
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -78,17 +80,22 @@ def test_frame_velocity_drift(serial_system, seed):
     assert np.allclose(s.frame_velocity_drift(q, v), Jdot_v, atol=1e-6)
 
 
-def _small_nlp(hessian="gauss-newton", nodes=6):
+def _small_nlp(hessian="gauss-newton", nodes=6, stabilized=False):
     task = serial_task(nodes=nodes)
-    opts = TranscriptionOptions(scheme=task.transcription.scheme, hessian=hessian)
+    opts = TranscriptionOptions(scheme=task.transcription.scheme, hessian=hessian,
+                                stabilized=stabilized)
     nlp = transcribe(task.problem, opts)
     x0 = rigid_guess(nlp, task.problem.seed)
     rng = np.random.default_rng(7)
     return nlp, x0 + 0.05 * rng.normal(size=x0.size), rng
 
 
-def test_nlp_constraint_jacobian():
-    nlp, x, _ = _small_nlp()
+@pytest.mark.parametrize("stabilized", [False, True])
+def test_nlp_constraint_jacobian(stabilized):
+    nlp, x, rng = _small_nlp(stabilized=stabilized)
+    if stabilized:  # the GGL multipliers away from zero, so their terms are exercised
+        z = nlp.split(x)
+        z["nu"][:] = 0.1 * rng.normal(size=z["nu"].shape)
     _, J = nlp.constraints_and_jacobian(x)
     J_fd = _fd(nlp.constraints, x)
     assert np.allclose(J.toarray(), J_fd, atol=1e-6, rtol=1e-6)
@@ -143,3 +150,47 @@ def test_batch_node_evaluation_matches_node_by_node(robot):
         assert np.allclose(a, b, atol=1e-12, rtol=1e-12)
     # and the output Jacobian is the derivative of the output
     assert np.allclose(batch[5][0], _fd(s.output, Q[0]), atol=1e-7)
+
+
+@pytest.mark.parametrize("robot", ["serial_cart", "ur5_elastic"])
+def test_output_second_derivatives(robot):
+    """∂(J_y v)/∂q and Σ w_i ∇²y_i (position rows analytic, orientation rows by
+    differences of the analytic Jacobian) against differences of J_y."""
+    from factories import ROOT
+
+    from ffplanner.system import System
+
+    s = System.from_file(ROOT / "robots" / robot / "system.yaml")
+    for seed in SEEDS:
+        q, v, _, _, rng = _state(s, seed)
+        w = rng.normal(size=s.ny)
+        dJv, H = s.output_second_derivatives(q, v, w)
+        step = 1e-6
+        fd_v = np.zeros((s.ny, s.nv))
+        fd_w = np.zeros((s.nv, s.nv))
+        for j in range(s.nv):
+            e = np.zeros(s.nv)
+            e[j] = step
+            dJ = (s.output_jacobian(pin.integrate(s.model, q, e))
+                  - s.output_jacobian(pin.integrate(s.model, q, -e))) / (2 * step)
+            fd_v[:, j] = dJ @ v
+            fd_w[:, j] = dJ.T @ w
+        assert np.allclose(dJv, fd_v, atol=1e-6)
+        assert np.allclose(H, 0.5 * (fd_w + fd_w.T), atol=1e-6)
+        assert np.allclose(H, s.output_hessian(q, w), atol=1e-8)
+
+
+def test_stabilized_jacobian_absolute_formulation():
+    """The AbsoluteSystem has no one-pass second derivatives: the generic path (its
+    output Hessians row by row) against finite differences."""
+    from ffplanner.absolute import AbsoluteSystem
+
+    task = serial_task(nodes=5)
+    problem = replace(task.problem, system=AbsoluteSystem(task.problem.system))
+    opts = TranscriptionOptions(scheme=task.transcription.scheme, stabilized=True)
+    nlp = transcribe(problem, opts)
+    x = problem.system.initial_guess(nlp, problem.seed)
+    rng = np.random.default_rng(5)
+    x = x + 0.02 * rng.normal(size=x.size)
+    _, J = nlp.constraints_and_jacobian(x)
+    assert np.allclose(J.toarray(), _fd(nlp.constraints, x), atol=1e-6, rtol=1e-6)

@@ -89,6 +89,25 @@ def test_dynamics_derivatives_on_manifold(nlp_x, seed):
     assert np.allclose(M, Mc + np.triu(Mc, 1).T, atol=1e-12)
 
 
+@pytest.mark.parametrize("seed", [7, 8])
+def test_stabilized_constraint_jacobian_on_manifold(seed):
+    """The GGL rows on the manifold: J_y(q_k) v_k and J_y(q_{k+1})ᵀ ν_{k+1} in the q-rows."""
+    from dataclasses import replace
+
+    task = load_task(CONT)
+    prob = task.problem.with_nodes(8)
+    nlp = build(prob, replace(task.transcription, stabilized=True))
+    x, rng = _random_point(nlp, rigid_guess(nlp, prob.seed), seed)
+    nlp.split(x)["nu"][:] = 0.1 * rng.standard_normal((nlp.N, nlp.ny))
+    _, J = nlp.constraints_and_jacobian(x)
+    for _ in range(3):
+        d = rng.standard_normal(nlp.n)
+        eps = 1e-6
+        fd = (nlp.constraints(nlp.retract(x, d, eps)) - nlp.constraints(nlp.retract(x, d, -eps))) \
+            / (2 * eps)
+        assert np.allclose(J @ d, fd, rtol=1e-5, atol=1e-5 * max(1.0, np.abs(fd).max()))
+
+
 def test_retract_stays_on_manifold(nlp_x):
     nlp, x0 = nlp_x
     x, _ = _random_point(nlp, x0, 7)
@@ -99,9 +118,10 @@ def test_retract_stays_on_manifold(nlp_x):
         assert np.allclose(np.linalg.norm(cs, axis=1), 1.0, atol=1e-12)
 
 
-def test_continuous_model_solves_like_revolute():
-    cont = plan(load_task(CONT).override(nodes=50))
-    rev = plan(load_task(REV).override(nodes=50))
+@pytest.mark.parametrize("stabilized", [False, True])
+def test_continuous_model_solves_like_revolute(stabilized):
+    cont = plan(load_task(CONT).override(nodes=50, stabilized=stabilized))
+    rev = plan(load_task(REV).override(nodes=50, stabilized=stabilized))
     assert cont.converged and rev.converged
     assert cont.iterations == rev.iterations
     assert cont.objective == pytest.approx(rev.objective, rel=1e-9)

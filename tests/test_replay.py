@@ -91,6 +91,20 @@ def test_replay_converges_with_the_grid(task, run100):
     assert 1.6 < order < 2.6  # generalized-alpha is second order (measured 2.05)
 
 
+def test_stabilized_replay_is_second_order_too(task):
+    """The stabilized run's u is closer to stable inversion, but its replay is not
+    closer to the path (measured 20.1 / 4.97 mm at N = 50 / 100 against 16.1 / 3.87):
+    both are second order."""
+    dev = {}
+    for n in (50, 100):
+        t = task.override(nodes=n, stabilized=True)
+        r = plan(t)
+        assert r.converged
+        dev[n] = replay(r, t.problem.system).max_deviation("tip")
+    assert 1.6 < np.log2(dev[50] / dev[100]) < 2.6
+    assert dev[100] < 8e-3
+
+
 def test_feedforward_plus_weak_pd_beats_pd_alone(task, run100):
     sys = task.problem.system
     ff_pd = replay(run100, sys, ReplayOptions(kp=100.0, kd=20.0))

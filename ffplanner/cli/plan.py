@@ -25,6 +25,9 @@ def register(sub) -> None:
     p.add_argument("--out", help="run folder to write (required unless --classical or --robot list)")
     p.add_argument("--nodes", type=int, help="override the number of time nodes N")
     p.add_argument("--rho-inf", type=float, help="override the generalized-alpha spectral radius")
+    p.add_argument("--stabilized", action="store_true", default=None,
+                   help="servo constraints at position and velocity level (stabilized index-2 "
+                        "generalized-alpha, scheme.stabilized: true)")
     p.add_argument("--formulation", help="override the formulation (minimal | absolute)")
     p.add_argument("--robot", help="use this example-robot-data robot (e.g. ur5, panda) with the "
                                    "task's system overlay instead of the URDF it names; "
@@ -77,13 +80,15 @@ def run(args) -> int:
         raise ConfigError("missing", field="--out", expected="the run folder to write")
     system = _robot_system(args.task, args.robot) if args.robot else None
     task = load_task(args.task, system=system).override(nodes=args.nodes, rho_inf=args.rho_inf,
-                                                        formulation=args.formulation)
+                                                        formulation=args.formulation,
+                                                        stabilized=args.stabilized)
     out = Path(args.out or ".")
     if args.classical:
         return _classical(task)
     if not args.quiet:
         print(f"ffplanner plan {args.task}: N = {task.problem.reference.horizon.nodes}, "
-              f"rho_inf = {task.transcription.scheme.rho_inf}, formulation = {task.formulation}")
+              f"rho_inf = {task.transcription.scheme.rho_inf}, formulation = {task.formulation}"
+              + (", stabilized servo constraints" if task.transcription.stabilized else ""))
         print(HEADER, flush=True)
 
     def progress(rec):
