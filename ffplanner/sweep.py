@@ -8,7 +8,8 @@ error message, never a crash of the sweep.
 
 Parameters (see :func:`valid_parameters`): ``nodes`` (N), ``rho_inf`` (ρ∞),
 ``max_iterations`` (SQP iteration cap), ``control_regularization`` (ε),
-``formulation`` (``minimal`` or ``absolute``), and for each
+``formulation`` (``minimal`` or ``absolute``), ``stabilized`` (``true``/``false``: the
+stabilized index-2 servo constraints), and for each
 passive joint ``j``: ``stiffness.j`` [N m/rad or N/m], ``damping.j`` [N m s/rad or
 N s/m], ``rest.j`` [rad or m]. Changing passive data rebuilds the :class:`System`.
 
@@ -39,7 +40,8 @@ _log = logging.getLogger(__name__)
 
 #: parameters every task has; per passive joint there are stiffness./damping./rest.<joint>
 GLOBAL_PARAMETERS = ("nodes", "rho_inf", "max_iterations", "control_regularization",
-                     "formulation")
+                     "formulation", "stabilized")
+_TRUE, _FALSE = ("true", "yes", "on", "1"), ("false", "no", "off", "0")
 PASSIVE_FIELDS = ("stiffness", "damping", "rest")
 
 
@@ -51,9 +53,16 @@ def valid_parameters(task) -> list[str]:
     return names
 
 
-def _convert(name: str, value: Any) -> float | int | str:
+def _convert(name: str, value: Any) -> float | int | str | bool:
     """Validate and convert one value of parameter ``name``."""
     fld = f"--param {name}"
+    if name == "stabilized":
+        if isinstance(value, bool):
+            return value
+        text = str(value).strip().lower()
+        if text in _TRUE + _FALSE:
+            return text in _TRUE
+        raise ConfigError(f"got {value!r}", field=fld, expected="true or false")
     if name == "formulation":
         from .problem import FORMULATIONS
 
@@ -136,7 +145,8 @@ def apply_parameters(task, values: dict[str, Any]):
     values = validate(task, {k: [v] for k, v in values.items()})
     values = {k: v[0] for k, v in values.items()}
     task = task.override(nodes=values.get("nodes"), rho_inf=values.get("rho_inf"),
-                         formulation=values.get("formulation"))
+                         formulation=values.get("formulation"),
+                         stabilized=values.get("stabilized"))
     if "max_iterations" in values:
         task = replace(task, solver=replace(task.solver, max_iterations=values["max_iterations"]))
     if "control_regularization" in values:

@@ -34,24 +34,25 @@ def task():
 
 @pytest.fixture(scope="module")
 def grid():
-    """2 x 2 on a threaded LocalCluster; max_iterations = 1 forces a failure."""
-    return sweep(TASK, {"nodes": ["30", "40"], "max_iterations": [1, 50]}, workers=2,
+    """2 x 2 on a threaded LocalCluster with one forced failure: N = 30 needs 10 SQP
+    iterations and N = 100 needs 4, so a cap of 6 fails the first case only."""
+    return sweep(TASK, {"nodes": ["30", "100"], "max_iterations": [6, 50]}, workers=2,
                  processes=False)
 
 
 def test_sweep_returns_every_case_as_a_row(grid):
     assert [r["case"] for r in grid.rows] == ["case_000", "case_001", "case_002", "case_003"]
     assert [(r["nodes"], r["max_iterations"]) for r in grid.rows] == \
-        [(30, 1), (30, 50), (40, 1), (40, 50)]
+        [(30, 6), (30, 50), (100, 6), (100, 50)]
     for r in grid.rows:
-        if r["max_iterations"] == 1:
+        if (r["nodes"], r["max_iterations"]) == (30, 6):
             assert r["status"] == "max_iterations" and not r["converged"]
-            assert r["iterations"] == 1
+            assert r["iterations"] == 6
         else:
             assert r["status"] == "converged" and r["converged"]
             assert 0.015 < r["objective"] < 0.017
             assert 0.1 < r["max_abs_beta"] < 0.3
-    assert len(grid.failed) == 2
+    assert len(grid.failed) == 1
     assert grid.scheduler.startswith("LocalCluster")
 
 
@@ -65,7 +66,7 @@ def test_write_sweep_table_plot_and_cases(tmp_path, grid):
     assert [r["status"] for r in rows] == [g["status"] for g in grid.rows]
     assert float(rows[1]["objective"]) == pytest.approx(grid.rows[1]["objective"])
     doc = json.loads((out / "sweep.json").read_text())
-    assert doc["params"] == {"nodes": [30, 40], "max_iterations": [1, 50]}
+    assert doc["params"] == {"nodes": [30, 100], "max_iterations": [6, 50]}
     assert (out / "sweep.png").read_bytes()[:4] == b"\x89PNG"
     assert sorted(p.name for p in (out / "cases").iterdir()) == [r["case"] for r in grid.rows]
     # a case folder knows its task and overrides, so replay rebuilds the same system
@@ -85,6 +86,13 @@ def test_passive_parameters_rebuild_the_system(task):
     r_soft = sys.dynamics(q, v, np.zeros(sys.nv), np.zeros(sys.nu))
     r_orig = task.problem.system.dynamics(q, v, np.zeros(sys.nv), np.zeros(sys.nu))
     assert r_orig[i] - r_soft[i] == pytest.approx(30.0 * 0.1 + 0.25 * 0.2)
+
+
+def test_stabilized_is_a_boolean_parameter(task):
+    assert validate(task, {"stabilized": ["true", "no", True]}) == {"stabilized": [True, False, True]}
+    assert apply_parameters(task, {"stabilized": "true"}).transcription.stabilized
+    with pytest.raises(ConfigError, match="true or false"):
+        validate(task, {"stabilized": ["maybe"]})
 
 
 def test_expand_is_the_cartesian_product():

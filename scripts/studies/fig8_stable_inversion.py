@@ -1,10 +1,11 @@
 """Paper Fig. 8: the planner against stable inversion on the serial machine.
 
     python scripts/studies/fig8_stable_inversion.py [--nodes 100,150,200]
-        [--out runs/studies/fig8_stable_inversion]
+        [--servo index3,stabilized] [--out runs/studies/fig8_stable_inversion]
 
 Solves the stable-inversion BVP once (:mod:`ffplanner.stable_inversion`), plans the task
-at each N, and prints the relative L2 differences of β(t) and of every control on the
+at each N with the paper's index-3 servo constraints and with the stabilized index-2
+ones (``scheme.stabilized``), and prints the relative L2 differences of β(t) and of every control on the
 planner's grid, and the relative difference of J. Writes ``fig8.json`` and
 ``fig8.png`` (phase diagram (β, β̇) of both, and T1(t)) into the output folder.
 """
@@ -12,6 +13,7 @@ planner's grid, and the relative difference of J. Writes ``fig8.json`` and
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import sys
@@ -30,6 +32,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--task", default=str(ROOT / "robots" / "serial_cart" / "task.yaml"))
     ap.add_argument("--nodes", default="100,150,200")
+    ap.add_argument("--servo", default="index3,stabilized",
+                    help="comma-separated: index3 (the paper's), stabilized (index-2, GGL)")
     ap.add_argument("--out", default=str(ROOT / "runs" / "studies" / "fig8_stable_inversion"))
     args = ap.parse_args(argv)
     task = load_task(args.task)
@@ -38,15 +42,20 @@ def main(argv: list[str] | None = None) -> int:
           f"at start {np.round(inv.eigenvalues_start.real, 3)}, at end "
           f"{np.round(inv.eigenvalues_end.real, 3)}")
     rows, runs = [], []
-    for n in (int(x) for x in args.nodes.split(",")):
-        t = task.override(nodes=n)
+    servos = [x.strip() for x in args.servo.split(",") if x.strip()]
+    bad = [x for x in servos if x not in ("index3", "stabilized")]
+    if bad:
+        ap.error(f"--servo: unknown {bad}; expected index3 and/or stabilized")
+    nodes = [int(x) for x in args.nodes.split(",")]
+    for servo, n in itertools.product(servos, nodes):
+        t = task.override(nodes=n, stabilized=servo == "stabilized")
         res = plan(t)
         s = inv.at(res.t)
         c = si.compare(res, s)
-        rows.append({"nodes": n, "converged": res.converged, **c})
-        runs.append((n, res, s))
+        rows.append({"nodes": n, "servo": servo, "converged": res.converged, **c})
+        runs.append((f"{servo} N={n}", res, s))
         us = ", ".join(f"{k} {v * 100:.2f} %" for k, v in c["u"].items())
-        print(f"N = {n:4d}: beta {c['beta'] * 100:.3f} %, J {c['objective'] * 100:.3f} % "
+        print(f"{servo:10s} N = {n:4d}: beta {c['beta'] * 100:.3f} %, J {c['objective'] * 100:.3f} % "
               f"(planner {c['objective_planner']:.6f}, stable inversion "
               f"{c['objective_stable_inversion']:.6f}); controls {us}")
     out = Path(args.out)
@@ -73,8 +82,8 @@ def _plot(inv, runs, path: Path) -> None:
     ax1.plot(fine.beta[:, 0], fine.beta_dot[:, 0], "k-", lw=2, label="stable inversion")
     ax2.plot(fine.t, fine.u[:, 1], "k-", lw=2, label="stable inversion")
     for n, res, _ in runs:
-        ax1.plot(res.beta[:, 0], res.beta_dot[:, 0], ".-", ms=3, lw=0.8, label=f"planner N={n}")
-        ax2.plot(res.t, res.u[:, 1], ".-", ms=3, lw=0.8, label=f"planner N={n}")
+        ax1.plot(res.beta[:, 0], res.beta_dot[:, 0], ".-", ms=3, lw=0.8, label=f"planner {n}")
+        ax2.plot(res.t, res.u[:, 1], ".-", ms=3, lw=0.8, label=f"planner {n}")
     ax1.set_xlabel("β [rad]")
     ax1.set_ylabel("dβ/dt [rad/s]")
     ax1.set_title("phase diagram of the internal dynamics")
