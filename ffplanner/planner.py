@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import logging
 import time
 from importlib import metadata
@@ -20,13 +21,20 @@ _log = logging.getLogger(__name__)
 
 
 def _versions() -> dict[str, str]:
+    """Package versions for the run metadata (a fresh dict; the metadata is read once per
+    process: parsing it costs about 4 ms, a third of a solve at N = 100)."""
+    return dict(_read_versions())
+
+
+@functools.cache
+def _read_versions() -> tuple[tuple[str, str], ...]:
     out = {}
     for pkg in ("ffplanner", "pin", "proxsuite", "numpy", "scipy"):
         try:
             out[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
             out[pkg] = "unknown"
-    return out
+    return tuple(out.items())
 
 
 def build(problem: Problem, options: TranscriptionOptions | None = None) -> NLP:

@@ -114,7 +114,8 @@ def main() -> None:
         f"## Results ({rep.get('started', '?')}, wall time {rep.get('wall_time_s', 0):.0f} s)", "",
         "### Targets", "", targets(rep), "",
         "### The serial task: ffplanner and the peers side by side", "",
-        f"Medians of {rep['config']['repeats']} repeats at N = {rep['serial']['nodes']} and "
+        f"Medians of {rep['config'].get('serial_repeats', rep['config']['repeats'])} repeats "
+        f"at N = {rep['serial']['nodes']} and "
         f"of {rep['config']['peer_repeats']} at the larger N (peer a needs "
         "15–25 s per repeat at N = 1600).", "",
         markdown({k: rep[k] for k in ("serial", "peers") if k in rep}), "",
