@@ -11,11 +11,34 @@ import yaml
 from .errors import ConfigError
 
 
+class _DuplicateKey(yaml.MarkedYAMLError):
+    """A mapping that names the same key twice (YAML would keep the last silently)."""
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses duplicate keys in a mapping."""
+
+    def construct_mapping(self, node, deep=False):
+        seen: dict[Any, Any] = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            try:
+                dup = key in seen
+            except TypeError:  # unhashable key: the base class reports it
+                break
+            if dup:
+                raise _DuplicateKey(None, None, f"duplicate key '{key}' (first at line "
+                                    f"{seen[key].line + 1})", key_node.start_mark)
+            seen[key] = key_node.start_mark
+        return super().construct_mapping(node, deep=deep)
+
+
 def load_yaml(path: str | Path) -> dict[str, Any]:
-    """Read a YAML mapping with ``yaml.safe_load`` (no object construction).
+    """Read a YAML mapping safely (no object construction, no duplicate keys).
 
     Raises:
-        ConfigError: the file is missing, not YAML, or not a mapping at the top.
+        ConfigError: the file is missing, not YAML, has a key twice in one mapping, or is
+            not a mapping at the top.
     """
     path = Path(path)
     if not path.is_file():
@@ -25,7 +48,7 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"cannot read the file: {exc}", file=path) from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_StrictLoader)  # noqa: S506 (a SafeLoader subclass)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""

@@ -48,6 +48,8 @@ CASES = [
     ("task.yaml", "joints: [joint3]", "joints: [joint1]", ["objective[0]", "passive joint 'joint1'"]),
     ("task.yaml", "seed: {joint1", "seed: {jointZ", ["initial_guess.seed.jointZ", "joint3"]),
     ("task.yaml", "solver: {", "solver: {speed: 3, ", ["solver.speed", "unknown key"]),
+    ("task.yaml", "formulation: minimal", "formulation: minimal\nformulation: absolute",
+     ["duplicate key 'formulation'", "line 14", "task.yaml"]),
 ]
 
 
