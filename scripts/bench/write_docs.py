@@ -1,7 +1,10 @@
 #!/usr/bin/env python
-"""Write docs/performance.md (README text: method, targets, tables) from a JSON report.
+"""Write docs/performance.md (method, targets, tables) from a JSON report, and the
+targets table into README.md (between its ``bench:targets`` markers).
 
     python scripts/bench/write_docs.py scripts/bench/results/bench.json [docs/performance.md]
+
+With an explicit output file the README is left alone.
 """
 
 import json
@@ -81,8 +84,9 @@ def reading(rep) -> str:
         f"an analytic inverse-kinematics guess IPOPT needs {sx_it} iterations (the SPEC §6 "
         f"peer needed 7 at N = 100, ~0.09 s; this one takes {sx['solve_s'] * 1e3:.0f} ms). "
         f"ffplanner needs {ff['iterations']}, at {ff['solve_s'] / ff['iterations'] * 1e3:.1f} ms "
-        "per iteration at N = 100 — a bit under half of it the banded KKT solve, the rest "
-        "Python-level evaluation of the constraints (next section). Peer a's solve takes "
+        "per iteration at N = 100 — about half of it the QP (a band LU of the basic columns "
+        "of the constraint Jacobian), the rest the evaluation of the constraints and their "
+        "Jacobian (see the profile below). Peer a's solve takes "
         + ", ".join(f"{g['ratios']['casadi_sx']['solve']:.2f}×" for g in groups)
         + f" ffplanner's at N = {Ns}.",
     ]
@@ -126,6 +130,16 @@ def main() -> None:
         reading(rep), TAIL.read_text().rstrip(), ""])
     out.write_text(text)
     print(f"wrote {out}")
+    readme = Path("README.md")
+    if len(sys.argv) == 2 and readme.is_file():   # the default target: also the README
+        body = readme.read_text()
+        start, end = "<!-- bench:targets:start -->", "<!-- bench:targets:end -->"
+        if start in body and end in body:
+            head, rest = body.split(start, 1)
+            _, tail = rest.split(end, 1)
+            readme.write_text(f"{head}{start}\n{targets(rep)}\n\n(run of "
+                              f"{rep.get('started', '?')})\n{end}{tail}")
+            print(f"wrote the targets table into {readme}")
 
 
 if __name__ == "__main__":
