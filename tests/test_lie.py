@@ -43,17 +43,22 @@ def _random_point(nlp, x, seed):
     return nlp.retract(x, d), rng
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_constraint_jacobian_on_manifold(nlp_x, seed):
-    nlp, x0 = nlp_x
-    x, rng = _random_point(nlp, x0, seed)
+def _check_jacobian_along_random_directions(nlp, x, rng, count: int = 3) -> None:
+    """``J d`` against central differences along the manifold (``retract``)."""
     _, J = nlp.constraints_and_jacobian(x)
-    for _ in range(3):
+    for _ in range(count):
         d = rng.standard_normal(nlp.n)
         eps = 1e-6
         fd = (nlp.constraints(nlp.retract(x, d, eps)) - nlp.constraints(nlp.retract(x, d, -eps))) \
             / (2 * eps)
         assert np.allclose(J @ d, fd, rtol=1e-5, atol=1e-5 * max(1.0, np.abs(fd).max()))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_constraint_jacobian_on_manifold(nlp_x, seed):
+    nlp, x0 = nlp_x
+    x, rng = _random_point(nlp, x0, seed)
+    _check_jacobian_along_random_directions(nlp, x, rng)
 
 
 @pytest.mark.parametrize("seed", [3, 4])
@@ -99,13 +104,7 @@ def test_stabilized_constraint_jacobian_on_manifold(seed):
     nlp = build(prob, replace(task.transcription, stabilized=True))
     x, rng = _random_point(nlp, rigid_guess(nlp, prob.seed), seed)
     nlp.split(x)["nu"][:] = 0.1 * rng.standard_normal((nlp.N, nlp.ny))
-    _, J = nlp.constraints_and_jacobian(x)
-    for _ in range(3):
-        d = rng.standard_normal(nlp.n)
-        eps = 1e-6
-        fd = (nlp.constraints(nlp.retract(x, d, eps)) - nlp.constraints(nlp.retract(x, d, -eps))) \
-            / (2 * eps)
-        assert np.allclose(J @ d, fd, rtol=1e-5, atol=1e-5 * max(1.0, np.abs(fd).max()))
+    _check_jacobian_along_random_directions(nlp, x, rng)
 
 
 def test_retract_stays_on_manifold(nlp_x):
