@@ -78,6 +78,8 @@ class BasisQP:
 
     # ----------------------------------------------------------------- solve
     def solve(self, H, g, A, b, C=None, lo=None, up=None, eps_abs=None) -> QPSolution:
+        """Solve the equality QP (``C``, ``lo``, ``up``, ``eps_abs`` are ignored: no bounds
+        here, and the solve is direct). Returns the step ``d`` (n,) and ``y`` (m,)."""
         t0 = time.perf_counter()
         H = _canonical_csc(H)
         A = _canonical_csc(A)
