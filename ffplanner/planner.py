@@ -67,6 +67,8 @@ def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
         "max_servo_error": float(servo.max()),
         "max_dynamics_residual": float(np.abs(c[nlp.row["dyn"]]).max()),
         "max_integration_residual": float(np.abs(c[nlp.row["ga"]]).max()),
+        **({"max_servo_velocity_error": float(np.abs(c[nlp.row["servo_v"]]).max())}
+           if "servo_v" in nlp.row else {}),
         "max_constraint_violation": float(np.abs(c).max()),
         "stationarity": float(res.stationarity),
         "max_bound_violation": _bound_violation(nlp, res.x),
@@ -84,6 +86,9 @@ def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
             "objective_regularized": nlp.objective(res.x, regularized=True),
             "control_regularization": nlp.options.control_regularization,
             "consistent_start": nlp.options.consistent_start, "hessian": nlp.options.hessian,
+            "stabilized": nlp.options.stabilized,
+            **({"max_abs_ggl_multiplier": float(np.abs(z["nu"]).max(initial=0.0))}
+               if nlp.options.stabilized else {}),
             "max_abs_u": np.abs(z["u"]).max(axis=0).tolist(),
             "zero_dynamics": (nlp.horizon_advice.as_dict()
                               if getattr(nlp, "horizon_advice", None) is not None else None),

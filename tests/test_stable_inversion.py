@@ -121,3 +121,19 @@ def test_compare_needs_the_same_grid(task, inversion):
     res = plan(task.override(nodes=40))
     with pytest.raises(FFPlannerError, match="same grid"):
         si.compare(res, inversion)
+
+
+def test_stabilized_flag_from_the_command_line(tmp_path):
+    """``plan --stabilized``: the run folder records the formulation and both servo levels."""
+    import json
+
+    from ffplanner.cli import main
+
+    out = tmp_path / "run"
+    assert main(["plan", str(TASK), "--stabilized", "--nodes", "40", "--out", str(out),
+                 "--no-plots", "--no-playback", "--quiet"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["stabilized"] is True and summary["converged"]
+    assert summary["max_servo_error"] < 1e-9
+    assert summary["max_servo_velocity_error"] < 1e-9
+    assert summary["max_abs_ggl_multiplier"] > 0.0   # the correction is in use
