@@ -224,45 +224,46 @@ class BasisQP:
         if factor is None:
             return None
         solve_b, solve_bt = factor
+        rows, cols, free = self.rows, self.cols, self.free
+        # d = d_p + Z w;  Z = [−A_B⁻¹ A_F; I], d_p = [A_B⁻¹ b; 0]: r + 1 right-hand sides
+        rhs = np.zeros((m, r + 1), order="F")
+        rhs[:, 0] = b[rows]
         AF = np.zeros((m, max(r, 1)))       # free columns, rows in band order
         AF.ravel()[self.pos_f] = A.data[self.sel_f]
-        rows, cols, free = self.rows, self.cols, self.free
+        rhs[:, 1:] = AF[:, :r]
+        X = solve_b(rhs)
+        Z = np.zeros((n, r))
+        Z[cols] = -X[:, 1:]
+        Z[free, np.arange(r)] = 1.0
+        Hr = Z.T @ (H @ Z)
+        Hr = 0.5 * (Hr + Hr.T)
 
-        def apply(gv: np.ndarray, bv: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
-            # d = d_p + Z w;  Z = [−A_B⁻¹ A_F; I]
-            rhs = np.empty((m, r + 1), order="F")
-            rhs[:, 0] = bv[rows]
-            rhs[:, 1:] = AF[:, :r]
-            X = solve_b(rhs)
+        def particular(bv: np.ndarray, xb: np.ndarray | None = None) -> np.ndarray:
             dp = np.zeros(n)
-            dp[cols] = X[:, 0]
-            Z = np.zeros((n, r))
-            Z[cols] = -X[:, 1:]
-            Z[free, np.arange(r)] = 1.0
-            HZ = H @ Z
-            Hr = Z.T @ HZ
-            gr = Z.T @ (gv + H @ dp)
-            w = _solve_reduced(0.5 * (Hr + Hr.T), -gr, Z)
-            if w is None:
-                return dp, np.zeros(m), False
-            d = dp + Z @ w
-            rd = -(H @ d + gv)
-            yb = solve_bt(rd[cols])
-            y = np.empty(m)
-            y[rows] = yb
-            return d, y, True
+            dp[cols] = solve_b(bv[rows]) if xb is None else xb
+            return dp
 
-        d, y, ok = apply(g, b)
-        if not ok:
+        def apply(gv: np.ndarray, dp: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+            w = _solve_reduced(Hr, -(Z.T @ (gv + H @ dp)), Z)
+            if w is None:
+                return None
+            d = dp + Z @ w
+            y = np.empty(m)
+            y[rows] = solve_bt(-(H @ d + gv)[cols])
+            return d, y
+
+        out = apply(g, particular(b, X[:, 0]))
+        if out is None:
             return None
+        d, y = out
         scale = max(1.0, float(np.max(np.abs(g), initial=0.0)), float(np.max(np.abs(b), initial=0.0)))
         res_d = -g - H @ d - A.T @ y
         res_p = b - A @ d
         err = max(float(np.max(np.abs(res_d), initial=0.0)), float(np.max(np.abs(res_p), initial=0.0)))
         if err > 1e-14 * scale:  # one step of iterative refinement
-            dd, dy, ok = apply(-res_d, res_p)
-            if ok:
-                d, y = d + dd, y + dy
+            corr = apply(-res_d, particular(res_p))
+            if corr is not None:
+                d, y = d + corr[0], y + corr[1]
                 res_d = -g - H @ d - A.T @ y
                 res_p = b - A @ d
                 err = max(float(np.max(np.abs(res_d), initial=0.0)),
@@ -270,7 +271,33 @@ class BasisQP:
         if not np.isfinite(err) or err > self.residual_tol * scale:
             _log.debug("basis QP residual %.2e (scale %.1e): redone by the KKT LU", err, scale)
             return None
+        self._last = (A.data.copy(), Z, solve_bt)
         return QPSolution(d, y, np.zeros(0), "solved", 1, 0.0)
+
+    # ------------------------------------------- for the bounds (qp_bounds)
+    def _last_for(self, A: sp.csc_matrix):
+        last = getattr(self, "_last", None)
+        if last is None or self.free is None or not self._same_pattern(A) \
+                or not np.array_equal(last[0], A.data):
+            return None
+        return last
+
+    def null_space(self, A) -> np.ndarray | None:
+        """The basis ``Z = [−A_B⁻¹ A_F; I]`` of ``null(A)``, shape (n, r), from the last
+        basis solve with this very ``A`` (``None`` when that solve did not take the basis
+        path). Exact to rounding, unlike a projected random basis."""
+        last = self._last_for(_canonical_csc(A))
+        return None if last is None else last[1]
+
+    def multipliers(self, A, rhs: np.ndarray) -> np.ndarray | None:
+        """``y`` with ``(Aᵀ y)_B = rhs_B`` by the last basis factorization of this ``A``
+        (the free rows hold too when ``rhs`` is stationary along ``Z``), or ``None``."""
+        last = self._last_for(_canonical_csc(A))
+        if last is None:
+            return None
+        y = np.empty(self.m)
+        y[self.rows] = last[2](np.asarray(rhs)[self.cols])
+        return y
 
 
 def _pivot_rows(U: np.ndarray) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""A QP backend for inequality rows: equality KKT solve + null-space reduction.
+"""A QP backend for inequality rows: equality solve + null-space reduction.
 
 ``min ½ dᵀ H d + gᵀ d  s.t.  A d = b,  lo ≤ C d ≤ up`` (ProxSuite's sign convention for
 the multipliers: ``H d + g + Aᵀ y + Cᵀ z = 0``).
@@ -10,14 +10,18 @@ the serial case at any N) and the reduced Hessian has curvatures down to ``2 h �
 solver ran 1000 iterations per QP (160 s for one SQP iteration) without an answer.
 Here instead:
 
-1. the equality-constrained QP is solved exactly by the banded KKT LU
-   (:class:`ffplanner.qp.KKTQP`); if ``C d`` is within the bounds, that is the answer;
-2. otherwise an orthonormal basis ``Z`` of ``null(A)`` is computed from ``r + 4``
-   random vectors projected by one LU of ``[[I, Aᵀ], [A, 0]]``;
+1. the equality-constrained QP is solved exactly by :class:`ffplanner.qp_basis.BasisQP`
+   (a basis of the constraint Jacobian, or the banded KKT LU); if ``C d`` is within the
+   bounds, that is the answer;
+2. otherwise ``Z`` is that solve's own null-space basis ``[−A_B⁻¹ A_F; I]``,
+   orthonormalized (when the basis path was not taken: ``r + 4`` random vectors
+   projected by one LU of ``[[I, Aᵀ], [A, 0]]``);
 3. the reduced QP in ``w`` (``d = d₀ + Z w``, ``r`` unknowns) is whitened by the
    eigen-decomposition of ``Zᵀ H Z`` into a least-distance problem, solved exactly by
    Lawson & Hanson's NNLS reduction (ProxSuite's dense backend stalled at max_iter on
-   the thin feasible sets of the elastic mode);
+   the thin feasible sets of the elastic mode), then polished on its active set by one
+   small equality-constrained solve (NNLS alone leaves bounds that pin the step ~1e-9
+   off);
 4. if no ``w`` satisfies the bounds (an LP in ``r + 1`` unknowns, HiGHS), the bounds
    are ignored while the equalities are far from holding (``‖b‖∞ > 1e-6``: the plain
    equality step); then they are relaxed by about the smallest possible amount ``t``
@@ -36,7 +40,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 from scipy.optimize import linprog
 
-from .qp import KKTQP, QPSolution
+from .qp import QPSolution
+from .qp_basis import BasisQP
 
 _log = logging.getLogger(__name__)
 
@@ -55,7 +60,7 @@ class NullspaceQP:
 
     def __init__(self, var_node: np.ndarray, row_node: np.ndarray, n_in: int,
                  feas_tol: float = 1e-11, seed: int = 0) -> None:
-        self.kkt = KKTQP(var_node, row_node)
+        self.eq = BasisQP(var_node, row_node)   # equality solves (basis, or KKT LU)
         self.n, self.m, self.n_in = len(var_node), len(row_node), n_in
         self.feas_tol = feas_tol
         self.rng = np.random.default_rng(seed)
@@ -64,7 +69,7 @@ class NullspaceQP:
     def _projector(self, A: sp.spmatrix):
         n = self.n
         K = sp.bmat([[sp.identity(n, format="csc"), A.T], [A, None]], format="csc")
-        p = self.kkt.perm
+        p = self.eq.kkt.perm
         lu = spl.splu(K[p][:, p].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.1,
                       options={"SymmetricMode": False})
 
@@ -79,9 +84,23 @@ class NullspaceQP:
             return out
         return solve
 
+    def _projected_basis(self, proj, r: int) -> np.ndarray:
+        """An orthonormal basis of ``null(A)`` from ``r + 4`` projected random vectors."""
+        n, m = self.n, self.m
+        R = self.rng.standard_normal((n, r + 4))
+        P = proj(np.vstack([R, np.zeros((m, r + 4))]))[:n]
+        U, S, _ = np.linalg.svd(P, full_matrices=False)
+        if len(S) > r and S[r] > 1e-3 * S[r - 1]:
+            _log.warning("null space of the equality Jacobian not clean: singular values "
+                         "%.2e / %.2e", S[r - 1], S[r])
+        Z = U[:, :r]
+        for _ in range(2):  # refine: project the basis onto null(A) again, re-orthonormalize
+            Z = np.linalg.qr(proj(np.vstack([Z, np.zeros((m, r))]))[:n])[0]
+        return Z
+
     def solve(self, H, g, A, b, C=None, lo=None, up=None, eps_abs=None) -> QPSolution:
         t0 = time.perf_counter()
-        s0 = self.kkt.solve(H, g, A, b)
+        s0 = self.eq.solve(H, g, A, b)
         if s0.status != "solved" or self.n_in == 0 or C is None:
             return s0
         d0 = s0.d
@@ -92,23 +111,24 @@ class NullspaceQP:
             return s0
         n, m = self.n, self.m
         r = n - m
-        try:
-            proj = self._projector(A)
-        except RuntimeError:
-            return QPSolution(d0, s0.y, np.zeros(self.n_in), "failed", 0, time.perf_counter() - t0)
         lo_r, up_r = lo - Cd, up - Cd
         if r <= 0:  # the equalities fix the step: nothing left to satisfy the bounds
             return QPSolution(d0, s0.y, np.zeros(self.n_in), "infeasible", 1,
                               time.perf_counter() - t0)
-        R = self.rng.standard_normal((n, r + 4))
-        P = proj(np.vstack([R, np.zeros((m, r + 4))]))[:n]
-        U, S, _ = np.linalg.svd(P, full_matrices=False)
-        if len(S) > r and S[r] > 1e-3 * S[r - 1]:
-            _log.warning("null space of the equality Jacobian not clean: singular values "
-                         "%.2e / %.2e", S[r - 1], S[r])
-        Z = U[:, :r]
-        for _ in range(2):  # refine: project the basis onto null(A) again, re-orthonormalize
-            Z = np.linalg.qr(proj(np.vstack([Z, np.zeros((m, r))]))[:n])[0]
+        Zb = self.eq.null_space(A)
+        proj = None
+        if Zb is not None:
+            # the basis solve's own Z = [−A_B⁻¹ A_F; I]: exact to rounding (A Z ≈ 1e-16),
+            # where a projected random basis keeps ~1e-10 and stalls the SQP at ‖c‖ ≈ 1e-9
+            # with the stabilized servo constraints (measured on robots/serial_cart/limits.yaml)
+            Z = np.linalg.qr(Zb)[0]
+        else:
+            try:
+                proj = self._projector(A)
+            except RuntimeError:
+                return QPSolution(d0, s0.y, np.zeros(self.n_in), "failed", 0,
+                                  time.perf_counter() - t0)
+            Z = self._projected_basis(proj, r)
         HZ = H @ Z
         Hr = Z.T @ HZ
         Hr = 0.5 * (Hr + Hr.T)
@@ -161,16 +181,52 @@ class NullspaceQP:
         if not ok:
             return QPSolution(d0, s0.y, np.zeros(self.n_in), "failed", 1, time.perf_counter() - t0)
         w = T @ w_hat
+        w, z = _polish(Hr, gr, G, lo_w, up_w, w, z, self.feas_tol)
         d = d0 + Z @ w
-        # equality multipliers by least squares: Aᵀ y = −(H d + g + Cᵀ z)
+        # equality multipliers: Aᵀ y = −(H d + g + Cᵀ z) (exact on the basis rows; least
+        # squares through the projector otherwise)
         rr = H @ d + g + C.T @ z
-        y = proj(np.concatenate([-rr, np.zeros(m)]))[n:]
+        y = self.eq.multipliers(A, -rr) if proj is None else None
+        if y is None:
+            proj = proj or self._projector(A)
+            y = proj(np.concatenate([-rr, np.zeros(m)]))[n:]
         Cw = G @ w
         viol = float(max(np.max(lo_w - Cw, initial=0.0), np.max(Cw - up_w, initial=0.0)))
         if viol > 1e-8 * max(1.0, float(np.max(np.abs(lo_r[has_lo]), initial=0.0))):
             _log.warning("reduced QP: bound violation %.2e after the least-distance solve", viol)
             status = "failed" if status == "solved" else status
         return QPSolution(d, y, z, status, 2, time.perf_counter() - t0)
+
+
+def _polish(Hr: np.ndarray, gr: np.ndarray, G: np.ndarray, lo: np.ndarray, up: np.ndarray,
+            w: np.ndarray, z: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Re-solve the reduced QP on the active set the least-distance solve found, as an
+    equality-constrained problem (``[[Hr, G_Aᵀ], [G_A, 0]]``, at most r + |A| unknowns).
+
+    NNLS leaves the active bounds violated by ~1e-9 when they pin the step (as many
+    active bounds as free directions: seen with the stabilized servo constraints, where
+    the SQP then stalled at a bound violation of 1e-9). The polished solution is taken
+    only if it keeps every bound, and the multipliers' signs, within ``tol``."""
+    act = np.flatnonzero(z != 0.0)
+    if act.size == 0:
+        return w, z
+    r = len(w)
+    target = np.where(z[act] < 0.0, lo[act], up[act])
+    K = np.block([[Hr, G[act].T], [G[act], np.zeros((act.size, act.size))]])
+    try:
+        sol = np.linalg.solve(K, np.concatenate([-gr, target]))
+    except np.linalg.LinAlgError:
+        return w, z
+    w_p, z_a = sol[:r], sol[r:]
+    Gw = G @ w_p
+    scale = max(1.0, float(np.max(np.abs(target))))
+    keeps = (np.all(Gw >= lo - tol * scale) and np.all(Gw <= up + tol * scale)
+             and np.all(z_a * np.sign(z[act]) >= -1e-9 * max(1.0, float(np.max(np.abs(z[act]))))))
+    if not (np.all(np.isfinite(sol)) and keeps):
+        return w, z
+    z_p = np.zeros_like(z)
+    z_p[act] = z_a
+    return w_p, z_p
 
 
 def _least_distance(E: np.ndarray, c: np.ndarray, lo: np.ndarray, up: np.ndarray,

@@ -58,6 +58,19 @@ def test_windowed_torque_bound_active_converges(task, free):
     assert r.residuals["max_servo_error"] <= 1e-9
 
 
+def test_limits_example_with_stabilized_servo_constraints():
+    """robots/serial_cart/limits.yaml with the stabilized servo constraints: as many
+    active bounds as free directions pin the step (r = 3), which the least-distance
+    solve alone met only to 5e-10 (the SQP stalled there for 50 iterations); with the
+    active-set polish it converges (measured: 8 iterations) with the bounds exact."""
+    t = load_task(ROOT / "robots" / "serial_cart" / "limits.yaml").override(stabilized=True)
+    r = plan(t)
+    assert r.converged, r.status
+    assert r.iterations <= 15
+    assert r.residuals["max_bound_violation"] <= 1e-10
+    assert r.residuals["max_servo_error"] <= 1e-9
+
+
 def test_peak_bound_whole_horizon_is_infeasible(task, free):
     """With as many outputs as actuators the bounded inverse is unique away from the
     horizon ends: a bound 10 % below the mid-motion peak cannot be met -> 'infeasible'."""
