@@ -19,6 +19,7 @@ class ConfigError(FFPlannerError):
     """A system or task file is missing, malformed or inconsistent.
 
     Attributes:
+        message: what is wrong, without the location.
         file: the file at fault (or ``None`` for in-memory input).
         field: the dotted path of the field at fault (``"paths.tip.radius"``).
         expected: what was expected there.
@@ -26,6 +27,7 @@ class ConfigError(FFPlannerError):
 
     def __init__(self, message: str, *, file: Any = None, field: str | None = None,
                  expected: str | None = None) -> None:
+        self.message = message
         self.file = None if file is None else str(file)
         self.field = field
         self.expected = expected

@@ -306,7 +306,8 @@ def parse_limits(sec: Section, system) -> Limits:
                 raise UnknownNameError(exc.kind, exc.name, exc.valid, file=sec.file,
                                        field=fld) from None
             except ConfigError as exc:
-                raise ConfigError(str(exc).split(": ", 1)[-1], file=sec.file, field=fld) from None
+                raise ConfigError(exc.message, file=sec.file, field=fld,
+                                  expected=exc.expected) from None
             bounds.append(b)
     from_urdf = tuple(sec.strings("from_urdf", []))
     for i, kind in enumerate(from_urdf):

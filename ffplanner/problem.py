@@ -102,7 +102,7 @@ def _parse_path(sec: Section, dim: int, base: FsPath | None = None):
         try:
             return Spline(pts, bc=bc)
         except ConfigError as exc:
-            raise sec.error("points", str(exc).split(": ", 1)[-1]) from None
+            raise sec.error("points", exc.message, expected=exc.expected) from None
     if kind == "csv":
         sec.check_keys(["type", "file", "timing"])
         f = (base or FsPath(".")) / sec.string("file")
@@ -199,7 +199,8 @@ def load_task(path: str | FsPath, system: System | None = None) -> Task:
         try:
             obj.weights(system)
         except ConfigError as exc:
-            raise ConfigError(str(exc).split(": ", 1)[-1], file=path, field=f"objective[{i}]") from None
+            raise ConfigError(exc.message, file=path, field=f"objective[{i}]",
+                              expected=exc.expected) from None
         objectives.append(obj)
     ssec = sec.section("scheme", {})
     ssec.check_keys(["type", "rho_inf", "stabilized"])
@@ -210,19 +211,21 @@ def load_task(path: str | FsPath, system: System | None = None) -> Task:
     solver_sec = sec.section("solver", {})
     solver_sec.check_keys(["max_iterations", "tol_constraint", "tol_stationarity", "hessian",
                            "convexify", "qp_eps_abs", "line_search", "qp_backend"])
-    stabilized = ssec.boolean("stabilized", False)
-    hessian = solver_sec.string("hessian", "gauss-newton", choices=["exact", "gauss-newton"])
-    if stabilized and hessian == "exact":
-        raise ssec.error("stabilized", "the stabilized servo constraints have no exact Hessian here",
-                         expected="false, or solver.hessian: gauss-newton")
-    transcription = TranscriptionOptions(
-        scheme=scheme,
-        consistent_start=rsec.boolean("consistent_start", True),
-        control_regularization=rsec.number("control", 1e-8, low=0.0),
-        multiplier_regularization=rsec.number("multipliers", 1e-6, low=0.0),
-        hessian=hessian,
-        convexify=solver_sec.boolean("convexify", False),
-        stabilized=stabilized)
+    try:
+        transcription = TranscriptionOptions(
+            scheme=scheme,
+            consistent_start=rsec.boolean("consistent_start", True),
+            control_regularization=rsec.number("control", 1e-8, low=0.0),
+            multiplier_regularization=rsec.number("multipliers", 1e-6, low=0.0),
+            hessian=solver_sec.string("hessian", "gauss-newton",
+                                      choices=["exact", "gauss-newton"]),
+            convexify=solver_sec.boolean("convexify", False),
+            stabilized=ssec.boolean("stabilized", False))
+    except ConfigError as exc:   # checks across fields: the options know no file
+        if exc.file:
+            raise
+        raise ConfigError(exc.message, file=path, field=exc.field,
+                          expected=exc.expected) from None
     solver = SQPOptions(
         max_iterations=solver_sec.number("max_iterations", 50, integer=True, low=1),
         tol_constraint=solver_sec.number("tol_constraint", 1e-10, low=0.0, low_open=True),

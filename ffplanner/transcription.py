@@ -83,8 +83,8 @@ class TranscriptionOptions:
                               expected="one of " + ", ".join(HESSIANS))
         if self.stabilized and self.hessian == "exact":
             raise ConfigError("the stabilized servo constraints have no exact Hessian here",
-                              field="solver.hessian",
-                              expected="gauss-newton with scheme.stabilized: true")
+                              field="scheme.stabilized",
+                              expected="false, or solver.hessian: gauss-newton")
 
 
 class _Pattern:
