@@ -537,31 +537,7 @@ class System:
         """``Σ_i w_i ∂²y_i/∂q²``, shape (nv, nv): world-position rows from Pinocchio's
         kinematic Hessians; orientation and relative rows by central differences of their
         analytic Jacobian along each tangent direction (``pin.integrate``)."""
-        pin.computeJointJacobians(self.model, self.data, q)
-        pin.updateFramePlacements(self.model, self.data)
-        pin.computeJointKinematicHessians(self.model, self.data, q)
-        H = np.zeros((self.nv, self.nv))
-        i = 0
-        w_rot = np.zeros(self.ny)
-        for o in self.outputs:
-            if not o.plain:
-                w_rot[i:i + o.size] = w[i:i + o.size]
-                i += o.size
-                continue
-            Hk = pin.getFrameKinematicHessian(self.model, self.data, o.frame_id,
-                                              pin.LOCAL_WORLD_ALIGNED)
-            Hk = Hk.ravel(order="C").reshape((6, self.nv, self.nv), order="F")
-            for r in o.rows:
-                H += w[i] * Hk[r]
-                i += 1
-        if np.any(w_rot):
-            for j in range(self.nv):
-                e = np.zeros(self.nv)
-                e[j] = step
-                Jp = self.output_and_jacobian(pin.integrate(self.model, q, e))[1]
-                Jm = self.output_and_jacobian(pin.integrate(self.model, q, -e))[1]
-                H[:, j] += w_rot @ (Jp - Jm) / (2 * step)
-        return 0.5 * (H + H.T)
+        return self.output_second_derivatives(q, np.zeros(self.nv), w, step)[1]
 
     def output_second_derivatives(self, q: np.ndarray, v: np.ndarray, w: np.ndarray,
                                   step: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
