@@ -158,8 +158,6 @@ class NLP:
                     "nu": 4 * nv + m + nu}
         self.soff = {"q": 0, "v": nq, "qdd": nq + nv, "a": nq + 2 * nv, "lam": nq + 3 * nv,
                      "u": nq + 3 * nv + m, "nu": nq + 3 * nv + m + nu}
-        if self.stabilized:
-            self.yd_dot = self.yd_des
         # coordinates without inertia (the joint coordinates of the absolute formulation):
         # their generalized-alpha velocity/acceleration modes are seen by nothing else
         self.massless = np.asarray(getattr(sys, "massless_v", []), dtype=int)
@@ -378,7 +376,7 @@ class NLP:
         ggl = None
         if self.stabilized:
             nu_ = z["nu"]
-            c[self.row["servo_v"]] = (np.einsum("kij,kj->ki", Jy, z["v"]) - self.yd_dot).ravel()
+            c[self.row["servo_v"]] = (np.einsum("kij,kj->ki", Jy, z["v"]) - self.yd_des).ravel()
             c[self.row["start_nu"]] = nu_[0]
             ggl = np.einsum("kij,ki->kj", Jy[1:], nu_[1:])       # J_y(q_{k+1})ᵀ ν_{k+1}
         c[self.row["ga"]] = self._ga_residual(z, ggl).ravel()
