@@ -71,6 +71,11 @@ class BasisQP:
         self.rng = np.random.default_rng(seed)
         self.free: np.ndarray | None = None
         self._sig: tuple | None = None
+        self._last: tuple | None = None   # (A values, Z, transposed solve) of the last basis solve
+        # the band order of the rows (by node) and each row's place in it
+        self.rows = np.argsort(self.row_node, kind="stable")
+        self._row_pos = np.empty(self.m, dtype=np.int64)
+        self._row_pos[self.rows] = np.arange(self.m)
         self.kkt_solves = 0
         self.basis_solves = 0
         self._bad_picks = 0
@@ -114,15 +119,12 @@ class BasisQP:
         order): the ``r`` rows it never takes as pivots. Cheap (one LU of the size of
         ``A_B``) but greedy; a bad choice is caught by the residual check of the solve."""
         n, m = self.n, self.m
-        rows = np.argsort(self.row_node, kind="stable")
         cols = np.argsort(self.var_node, kind="stable")
-        row_pos = np.empty(m, dtype=np.int64)
-        row_pos[rows] = np.arange(m)
         col_pos = np.empty(n, dtype=np.int64)
         col_pos[cols] = np.arange(n)
         # Aᵀ[i, j] = A[j, i]: its row is the unknown, its column the equality row
         ti = col_pos[np.repeat(np.arange(n), np.diff(A.indptr))]
-        tj = row_pos[A.indices]
+        tj = self._row_pos[A.indices]
         kl = int(max((ti - tj).max(initial=0), 0))
         ku = int(max((tj - ti).max(initial=0), 0))
         if max(kl, ku) > _BAND_MAX:
@@ -169,14 +171,11 @@ class BasisQP:
         """Band structure of ``A_B`` and the scatter maps for ``free``."""
         n, m = self.n, self.m
         basic = np.setdiff1d(np.arange(n), free)
-        rows = np.argsort(self.row_node, kind="stable")             # band order of the rows
-        cols = basic[np.argsort(self.var_node[basic], kind="stable")]  # ... and basic columns
-        row_pos = np.empty(m, dtype=np.int64)
-        row_pos[rows] = np.arange(m)
+        cols = basic[np.argsort(self.var_node[basic], kind="stable")]  # band order of A_B's columns
         col_pos = np.full(n, -1, dtype=np.int64)
         col_pos[cols] = np.arange(m)
         col_of = np.repeat(np.arange(n), np.diff(A.indptr))
-        i = row_pos[A.indices]
+        i = self._row_pos[A.indices]
         j = col_pos[col_of]
         in_b = j >= 0
         diff = i[in_b] - j[in_b]
@@ -196,7 +195,7 @@ class BasisQP:
         fp = free_pos[col_of]
         self.sel_f = np.flatnonzero(fp >= 0)
         self.pos_f = i[self.sel_f] * max(len(free), 1) + fp[self.sel_f]
-        self.rows, self.cols, self.free = rows, cols, free
+        self.cols, self.free = cols, free
         self._sig = (A.indptr.copy(), A.indices.copy())
         _log.debug("basis QP: %d free unknowns, A_B band kl=%d ku=%d", len(free), kl, ku)
 
@@ -255,19 +254,19 @@ class BasisQP:
         out = apply(g, particular(b, X[:, 0]))
         if out is None:
             return None
+        def residuals(d: np.ndarray, y: np.ndarray):
+            res_d, res_p = -g - H @ d - A.T @ y, b - A @ d
+            return res_d, res_p, max(float(np.max(np.abs(res_d), initial=0.0)),
+                                     float(np.max(np.abs(res_p), initial=0.0)))
+
         d, y = out
         scale = max(1.0, float(np.max(np.abs(g), initial=0.0)), float(np.max(np.abs(b), initial=0.0)))
-        res_d = -g - H @ d - A.T @ y
-        res_p = b - A @ d
-        err = max(float(np.max(np.abs(res_d), initial=0.0)), float(np.max(np.abs(res_p), initial=0.0)))
+        res_d, res_p, err = residuals(d, y)
         if err > 1e-14 * scale:  # one step of iterative refinement
             corr = apply(-res_d, particular(res_p))
             if corr is not None:
                 d, y = d + corr[0], y + corr[1]
-                res_d = -g - H @ d - A.T @ y
-                res_p = b - A @ d
-                err = max(float(np.max(np.abs(res_d), initial=0.0)),
-                          float(np.max(np.abs(res_p), initial=0.0)))
+                _, _, err = residuals(d, y)
         if not np.isfinite(err) or err > self.residual_tol * scale:
             _log.debug("basis QP residual %.2e (scale %.1e): redone by the KKT LU", err, scale)
             return None
@@ -276,7 +275,7 @@ class BasisQP:
 
     # ------------------------------------------- for the bounds (qp_bounds)
     def _last_for(self, A: sp.csc_matrix):
-        last = getattr(self, "_last", None)
+        last = self._last
         if last is None or self.free is None or not self._same_pattern(A) \
                 or not np.array_equal(last[0], A.data):
             return None
