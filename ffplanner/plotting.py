@@ -245,11 +245,12 @@ FIGURES = {"servo_errors": servo_error_figure, "joints": joint_figure, "phase": 
            "controls": control_figure}
 
 
-def _save(fig, path: Path, dpi: int) -> Path:
+def save_figure(fig, path: Path, dpi: int = 110) -> Path:
+    """Write ``fig`` as a PNG at ``path`` atomically (complete or absent); returns the path."""
     from .result import atomic_file
 
     with atomic_file(path) as tmp:
-        fig.savefig(tmp, dpi=dpi)
+        fig.savefig(tmp, dpi=dpi, format="png")
     return Path(path)
 
 
@@ -269,7 +270,7 @@ def plot_runs(folder: Path, results: Sequence[Result], labels: Sequence[str] | N
     for name, make in FIGURES.items():
         fig = make(results, labels)
         try:
-            out.append(_save(fig, folder / f"{name}.png", dpi))
+            out.append(save_figure(fig, folder / f"{name}.png", dpi))
         finally:
             plt.close(fig)
     return out

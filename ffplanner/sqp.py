@@ -51,8 +51,8 @@ class SQPOptions:
             second-order correction before backtracking (cures the Maratos effect).
         qp_backend: ``"auto"`` (``"basis"`` without inequality rows, ``"nullspace"`` with
             them), ``"basis"`` (null-space solve on a basis of the equality Jacobian,
-            :mod:`ffplanner.qp_basis`), ``"nullspace"`` (KKT solve + dense reduced QP
-            for the bounds, :mod:`ffplanner.qp_bounds`), ``"kkt"`` (banded KKT LU) or
+            :mod:`ffplanner.qp_basis`), ``"nullspace"`` (the basis solve + a dense reduced
+            QP for the bounds, :mod:`ffplanner.qp_bounds`), ``"kkt"`` (banded KKT LU) or
             ``"proxsuite"`` (sparse ProxSuite; see :mod:`ffplanner.qp`).
     """
 

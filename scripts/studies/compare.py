@@ -144,10 +144,9 @@ def _plot(curves, names, control, against, path: Path) -> None:
     ax1.legend(fontsize=7, ncol=2)
     fig.suptitle(f"{control}: cases against {against}")
     fig.tight_layout()
-    from ffplanner.result import atomic_file
+    from ffplanner.plotting import save_figure
 
-    with atomic_file(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
+    save_figure(fig, path)
     plt.close(fig)
 
 

@@ -94,10 +94,9 @@ def _plot(inv, runs, path: Path) -> None:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
     fig.tight_layout()
-    from ffplanner.result import atomic_file
+    from ffplanner.plotting import save_figure
 
-    with atomic_file(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
+    save_figure(fig, path)
     plt.close(fig)
 
 
