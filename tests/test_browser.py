@@ -93,24 +93,28 @@ def _group_ends(pgid: int, within: float = 5.0) -> bool:
         time.sleep(0.05)
 
 
-def screenshot(page: Path, t: float, out: Path, proxy: RecordingProxy, profile: Path) -> np.ndarray:
-    """Screenshot of ``page`` paused at animation time ``t`` [s], as an (H, W, 3) array in [0, 1]."""
+def screenshot(page: Path, t: float, out: Path, proxy: RecordingProxy,
+               profile: Path) -> tuple[np.ndarray, str]:
+    """Screenshot of ``page`` paused at animation time ``t`` [s], as an (H, W, 3) array in
+    [0, 1], and the page's DOM at that moment (``--dump-dom``: its title tells whether the
+    page's script had sought to ``t``)."""
     import matplotlib.image as mpimg
 
     args = [chromium(), *CHROMIUM_FLAGS, *QUIET_FLAGS, f"--user-data-dir={profile}",
             f"--window-size={SIZE[0]},{SIZE[1]}", "--hide-scrollbars",
             f"--proxy-server=http://127.0.0.1:{proxy.port}", "--proxy-bypass-list=<-loopback>",
-            "--virtual-time-budget=4000", f"--screenshot={out}", f"{page.as_uri()}#t={t}"]
+            "--virtual-time-budget=4000", f"--screenshot={out}", "--dump-dom",
+            f"{page.as_uri()}#t={t}"]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     try:
-        _, err = proc.communicate(timeout=60)
+        dom, err = proc.communicate(timeout=60)
         assert _group_ends(proc.pid), "chromium left processes behind"
     finally:
         if proc.poll() is None or not _group_ends(proc.pid, 0.0):  # never leave a browser behind
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
     assert out.is_file(), f"chromium wrote no screenshot (exit {proc.returncode}): {err[-2000:]!r}"
-    return mpimg.imread(out)[..., :3]
+    return mpimg.imread(out)[..., :3], dom.decode(errors="replace")
 
 
 def _arm_masks(img: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -123,14 +127,17 @@ def _arm_masks(img: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _drawn_screenshot(page: Path, t: float, tmp: Path, proxy: RecordingProxy,
                       attempts: int = 3) -> np.ndarray:
-    """A screenshot once the scene is drawn: SwiftShader on a loaded 2-core machine can
-    miss the virtual-time budget and capture a scene not yet drawn (one failure of this
-    test in about ten suite runs), so such a picture is taken again, at most ``attempts``
-    times; a page that never draws still fails the test."""
+    """A screenshot of the scene drawn at time ``t``: SwiftShader on a loaded 2-core
+    machine can miss the virtual-time budget, and the picture is then taken before the
+    page's script has decoded the scene and sought to ``t`` (two failures of the
+    drawn-and-moves test in about fifteen suite runs: once no arms, once both times at the
+    same pose). Such a picture is taken again, at most ``attempts`` times, judged by the
+    page's own signal (its title names the time it sought to) and by the arms' pixels; a
+    page that never gets there still fails the test."""
     for i in range(attempts):
-        img = screenshot(page, t, tmp / f"t{t}-{i}.png", proxy, tmp / f"profile{t}-{i}")
+        img, dom = screenshot(page, t, tmp / f"t{t}-{i}.png", proxy, tmp / f"profile{t}-{i}")
         blue, orange = _arm_masks(img)
-        if blue.sum() > 800 and orange.sum() > 200:
+        if f"ffplanner playback t={t}<" in dom and blue.sum() > 800 and orange.sum() > 200:
             break
     return img
 
