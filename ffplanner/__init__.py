@@ -4,9 +4,9 @@ Brüls 2013), generalized-α time discretization and SQP."""
 
 from __future__ import annotations
 
-from .accuracy import AccuracyOptions
-from .accuracy_report import AccuracyReport
-from .errors import (
+from ffplanner.analysis.accuracy import AccuracyOptions
+from ffplanner.analysis.accuracy_report import AccuracyReport
+from ffplanner.errors import (
     ConfigError,
     FFPlannerError,
     ModelError,
@@ -14,15 +14,15 @@ from .errors import (
     UnknownNameError,
     UnreachablePathError,
 )
-from .objectives import ControlEffort, Objective, PassiveMotion
-from .paths import Arc, Hold, Horizon, Line, Path, Quintic, Reference, Septic, TimeLaw
-from .planner import build, plan
-from .problem import Problem, Task, load_task
-from .result import Result, write_run
-from .scheme import GeneralizedAlpha
-from .sqp import Iteration, SQPOptions, SQPResult, Status, solve
-from .system import Output, PassiveJoint, System
-from .transcription import NLP, TranscriptionOptions, transcribe
+from ffplanner.model.system import Output, PassiveJoint, System
+from ffplanner.planner import build, plan
+from ffplanner.problem.objectives import ControlEffort, Objective, PassiveMotion
+from ffplanner.problem.paths import Arc, Hold, Horizon, Line, Path, Quintic, Reference, Septic, TimeLaw
+from ffplanner.problem.task import Problem, Task, load_task
+from ffplanner.run.result import Result, write_run
+from ffplanner.solvers.sqp import Iteration, SQPOptions, SQPResult, Status, solve
+from ffplanner.transcription.nlp import NLP, TranscriptionOptions, transcribe
+from ffplanner.transcription.scheme import GeneralizedAlpha
 
 __version__ = "0.1.0"
 

@@ -37,7 +37,7 @@ from typing import Any, TypedDict
 
 import numpy as np
 
-from .errors import FFPlannerError
+from ffplanner.errors import FFPlannerError
 
 _log = logging.getLogger(__name__)
 
@@ -124,8 +124,8 @@ def _median_run(solver: str, nodes: int, samples: list[dict[str, Any]]) -> Run:
 # ------------------------------------------------------------------ ffplanner
 def run_ffplanner(nodes: int, task_path: Path = SERIAL_TASK, **_: Any) -> dict[str, Any]:
     """One ffplanner solve (fresh transcription, guess and SQP)."""
-    from .planner import plan
-    from .problem import load_task
+    from ffplanner.planner import plan
+    from ffplanner.problem.task import load_task
 
     task = load_task(task_path).override(nodes=nodes, tol=0)
     res = plan(task)
@@ -292,7 +292,7 @@ def run_casadi_sx(nodes: int, tol: float = 1e-8, constr_viol_tol: float = 1e-10,
 
 # ------------------------------------------- peer b: ffplanner's NLP in IPOPT
 def _callbacks(ca, nlp):
-    """CasADi callbacks over an :class:`~ffplanner.transcription.NLP` (Euclidean case):
+    """CasADi callbacks over an :class:`~ffplanner.transcription.nlp.NLP` (Euclidean case):
     ``f``, ``g``, ``grad_f``, ``jac_g`` (the fixed CSC pattern) and ``hess_lag``
     (ffplanner's Lagrangian Hessian, upper triangle)."""
     import scipy.sparse as sp
@@ -391,9 +391,9 @@ def run_ipopt_ffnlp(
     """Peer (b): ffplanner's transcription and guess, solved by IPOPT via callbacks."""
     ca = _casadi()
 
-    from .guess import rigid_guess
-    from .problem import load_task
-    from .transcription import transcribe
+    from ffplanner.problem.task import load_task
+    from ffplanner.transcription.guess import rigid_guess
+    from ffplanner.transcription.nlp import transcribe
 
     t0 = time.perf_counter()
     task = load_task(task_path).override(nodes=nodes, tol=0)
@@ -536,9 +536,9 @@ def run_flexible(segments: int, nodes: int = 100, folder: Path | None = None, **
     """One ffplanner solve of the generated ``segments``-segment flexible link."""
     import tempfile
 
-    from .flexible import write_flexible_link
-    from .planner import plan
-    from .problem import load_task
+    from ffplanner.model.flexible import write_flexible_link
+    from ffplanner.planner import plan
+    from ffplanner.problem.task import load_task
 
     with tempfile.TemporaryDirectory() as tmp:
         task_path = write_flexible_link(folder or Path(tmp), segments, nodes=nodes)

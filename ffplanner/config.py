@@ -10,7 +10,7 @@ from typing import Any
 
 import yaml
 
-from .errors import ConfigError
+from ffplanner.errors import ConfigError
 
 _REPR = reprlib.Repr()
 _REPR.maxstring = _REPR.maxother = 60

@@ -10,16 +10,16 @@ from importlib import metadata
 
 import numpy as np
 
-from . import sqp
-from .absolute import AbsoluteSystem
-from .accuracy import AccuracyOptions, Level, estimate, oscillations, report
-from .errors import ConfigError
-from .guess import rigid_guess
-from .problem import Problem, Task
-from .refine import MIN_SPLIT, grid_from_steps, interpolate_plan, refined_grid
-from .result import Result
-from .sqp import SQPOptions, Status
-from .transcription import NLP, TranscriptionOptions, transcribe
+from ffplanner.analysis.accuracy import AccuracyOptions, Level, estimate, oscillations, report
+from ffplanner.analysis.refine import MIN_SPLIT, grid_from_steps, interpolate_plan, refined_grid
+from ffplanner.errors import ConfigError
+from ffplanner.model.absolute import AbsoluteSystem
+from ffplanner.problem.task import Problem, Task
+from ffplanner.run.result import Result
+from ffplanner.solvers import sqp
+from ffplanner.solvers.sqp import SQPOptions, Status
+from ffplanner.transcription.guess import rigid_guess
+from ffplanner.transcription.nlp import NLP, TranscriptionOptions, transcribe
 
 _log = logging.getLogger(__name__)
 
@@ -47,13 +47,13 @@ def _read_versions() -> tuple[tuple[str, str], ...]:
 
 
 def build(problem: Problem, options: TranscriptionOptions | None = None) -> NLP:
-    """The inspectable sparse NLP of ``problem`` (see :class:`ffplanner.transcription.NLP`)."""
+    """The inspectable sparse NLP of ``problem`` (see :class:`ffplanner.transcription.nlp.NLP`)."""
     return transcribe(problem, options)
 
 
 def _bound_violation(nlp: NLP, x: np.ndarray) -> float:
     """Largest violation of the inequality limits (0 without limits)."""
-    from .limits import violation
+    from ffplanner.problem.limits import violation
 
     rows = getattr(nlp, "inequalities", None)
     return violation(rows, x) if rows is not None else 0.0
@@ -62,7 +62,7 @@ def _bound_violation(nlp: NLP, x: np.ndarray) -> float:
 def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
     """Package an SQP result with residual checks computed from the final iterate."""
     if getattr(nlp, "inequalities", None) is not None and nlp.n_in:
-        from .limits import worst_bound
+        from ffplanner.problem.limits import worst_bound
 
         worst = worst_bound(nlp.inequalities, res.x, nlp.t)
         if worst is not None:
@@ -179,7 +179,7 @@ def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
 
 def formulate(problem: Problem, formulation: str = "minimal") -> Problem:
     """``problem`` in the given formulation: ``"minimal"`` (as loaded) or ``"absolute"``
-    (:class:`ffplanner.absolute.AbsoluteSystem` generated from the same URDF)."""
+    (:class:`ffplanner.model.absolute.AbsoluteSystem` generated from the same URDF)."""
     if formulation == "minimal":
         return problem
     if formulation == "absolute":
@@ -198,14 +198,14 @@ def plan(
     """Plan the feed-forward for ``problem`` (or a loaded :class:`Task`).
 
     The task's grid is the starting grid: after each solve the plan's output error is
-    estimated (:mod:`ffplanner.accuracy`) and the grid refined where the estimate says
-    (:mod:`ffplanner.refine`), each level warm-started from the coarser plan, until the
+    estimated (:mod:`ffplanner.analysis.accuracy`) and the grid refined where the estimate says
+    (:mod:`ffplanner.analysis.refine`), each level warm-started from the coarser plan, until the
     estimate is under ``accuracy.tolerance`` and no control oscillates from node to node
     (status ``converged``), or a cap is hit (status ``unresolved``). With
     ``accuracy.tolerance = 0`` the given grid is kept and the estimate only reported.
 
     Args:
-        callback: called with each SQP :class:`~ffplanner.sqp.Iteration`.
+        callback: called with each SQP :class:`~ffplanner.solvers.sqp.Iteration`.
         level_callback: called with ``(level, nodes, uniform)`` before each solve.
 
     Returns a :class:`Result` whatever the outcome; check ``result.converged``.
@@ -330,7 +330,7 @@ def _solve_level(problem: Problem, options, solver, callback, warm, advice):
     if warm is None:
         x0 = rigid_guess(nlp, problem.seed)
         if nlp.system.nlam == 0:  # pre/post-actuation long enough? (warns)
-            from .zero_dynamics import check_horizon
+            from ffplanner.analysis.zero_dynamics import check_horizon
 
             nlp.horizon_advice = check_horizon(nlp, x0)
     else:

@@ -33,8 +33,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ConfigError, FFPlannerError
-from .parameters import (
+from ffplanner.errors import ConfigError, FFPlannerError
+from ffplanner.problem.parameters import (
     apply_parameters,
     expand,
     validate,
@@ -56,8 +56,8 @@ class CaseOutcome:
 def run_case(task_path: str, values: dict[str, Any], with_replay: bool = False) -> CaseOutcome:
     """Solve one case (runs on a Dask worker). Never raises for a failing case: the
     row's ``status`` is the SQP status, or ``error`` with the exception in ``error``."""
-    from .planner import plan
-    from .problem import load_task
+    from ffplanner.planner import plan
+    from ffplanner.problem.task import load_task
 
     t0 = time.perf_counter()
     row: dict[str, Any] = dict(values)
@@ -91,7 +91,7 @@ def run_case(task_path: str, values: dict[str, Any], with_replay: bool = False) 
             row[f"max_abs_u.{name}"] = float(val)
         result.meta.update(task=str(Path(task_path).resolve()), overrides=dict(values))
         if with_replay and result.converged:
-            from .replay import ReplayOptions, replay
+            from ffplanner.analysis.replay import ReplayOptions, replay
 
             rep = replay(
                 result,
@@ -253,7 +253,7 @@ def sweep(
     """
     from dask.distributed import as_completed
 
-    from .problem import load_task
+    from ffplanner.problem.task import load_task
 
     t0 = time.perf_counter()
     task_path = str(Path(task_path).resolve())
@@ -302,8 +302,8 @@ def _label(row: dict[str, Any], names: list[str]) -> str:
 
 def write_sweep(out_dir: str | Path, sw: SweepResult, plot: bool = True, case_folders: bool = True) -> Path:
     """Write the sweep folder atomically (see the module docstring): ``out_dir`` must be
-    new or an ffplanner sweep folder (:func:`ffplanner.runfolder.check_target`)."""
-    from .result import _jsonable, atomic_folder, write_run
+    new or an ffplanner sweep folder (:func:`ffplanner.run.runfolder.check_target`)."""
+    from ffplanner.run.result import _jsonable, atomic_folder, write_run
 
     out_dir = Path(out_dir)
     with atomic_folder(out_dir, kind="sweep") as tmp:

@@ -1,6 +1,6 @@
 #!/usr/bin/env python
 """Write the deformed-beam figure of a run of a generated flexible link
-(ffplanner.flexible): snapshots of the beam and its deflection w(s, t).
+(ffplanner.model.flexible): snapshots of the beam and its deflection w(s, t).
 
     python scripts/plot_beam.py RUN_DIR [--out FILE]   (default RUN_DIR/beam.png)
 """
@@ -9,9 +9,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from ffplanner.beam_plot import plot_beam
+from ffplanner.analysis.replay import system_for_run
 from ffplanner.errors import FFPlannerError
-from ffplanner.replay import system_for_run
+from ffplanner.viz.beam_plot import plot_beam
 
 ap = argparse.ArgumentParser()
 ap.add_argument("run")

@@ -9,12 +9,12 @@ import pytest
 from factories import SERIAL_TASK, serial_task
 
 import ffplanner
-from ffplanner.accuracy import AccuracyOptions, defects, estimate, oscillations
+from ffplanner.analysis.accuracy import AccuracyOptions, defects, estimate, oscillations
+from ffplanner.analysis.refine import grid_from_steps, refined_grid
+from ffplanner.analysis.replay import ReplayOptions, replay
 from ffplanner.cli import main
 from ffplanner.errors import ConfigError
-from ffplanner.refine import grid_from_steps, refined_grid
-from ffplanner.replay import ReplayOptions, replay
-from ffplanner.sqp import Status
+from ffplanner.solvers.sqp import Status
 
 
 @pytest.fixture(scope="module")

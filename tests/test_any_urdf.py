@@ -10,10 +10,10 @@ import pinocchio as pin
 import pytest
 from factories import given_grid_task
 
-from ffplanner import robots
 from ffplanner.errors import ConfigError, UnknownNameError
+from ffplanner.model import robots
+from ffplanner.model.system import System, load_system
 from ffplanner.planner import plan
-from ffplanner.system import System, load_system
 
 ROOT = Path(__file__).resolve().parents[1]
 UR5 = ROOT / "robots" / "ur5_elastic"
@@ -157,7 +157,7 @@ def test_ur5_urdf_effort_limits_active():
     to 1e-9, J goes up."""
     from dataclasses import replace
 
-    from ffplanner.limits import Limits
+    from ffplanner.problem.limits import Limits
 
     task = given_grid_task(UR5 / "task.yaml").override(nodes=40)
     free = plan(task)

@@ -401,7 +401,7 @@ def test_view_server_refuses_foreign_host_and_origin(hostile_run):
     from tornado.httpclient import HTTPRequest
     from tornado.websocket import websocket_connect
 
-    from ffplanner.viz import PlaybackServer, load_run
+    from ffplanner.viz.playback import PlaybackServer, load_run
 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -781,7 +781,7 @@ def test_mutated_task_numbers(span, text):
 
 def test_errno_names_survive(tmp_path):
     """An I/O error while writing becomes an OutputError that names the path and errno."""
-    from ffplanner.runfolder import io_error
+    from ffplanner.run.runfolder import io_error
 
     e = io_error(OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), "x"), tmp_path / "run")
     assert "ENOSPC" in str(e) and str(tmp_path / "run") in str(e) and e.errno == errno.ENOSPC

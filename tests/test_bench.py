@@ -15,9 +15,9 @@ from factories import given_grid_task
 
 from ffplanner import bench
 from ffplanner.errors import ConfigError
-from ffplanner.flexible import FlexibleLink, write_flexible_link
+from ffplanner.model.flexible import FlexibleLink, write_flexible_link
+from ffplanner.model.system import System
 from ffplanner.planner import plan
-from ffplanner.system import System
 
 # a slow module: left out of the fast subset (pytest -m "not slow")
 pytestmark = pytest.mark.slow
@@ -60,7 +60,7 @@ def test_casadi_peer_solves_the_same_problem(smoke_report):
 
 
 def test_serial_reference_matches_the_task_file():
-    from ffplanner.transcription import transcribe
+    from ffplanner.transcription.nlp import transcribe
 
     task = given_grid_task(bench.SERIAL_TASK).override(nodes=37)
     nlp = transcribe(task.problem, task.transcription)

@@ -8,9 +8,9 @@ import pytest
 from factories import ROOT, given_grid_task, serial_task
 
 import ffplanner
-from ffplanner.absolute import AbsoluteSystem
 from ffplanner.cli import main
 from ffplanner.errors import AssemblyError, ConfigError
+from ffplanner.model.absolute import AbsoluteSystem
 from ffplanner.planner import formulate
 
 FOURBAR = ROOT / "robots" / "fourbar"
@@ -82,7 +82,7 @@ def test_nlp_jacobian_with_closures():
     task = given_grid_task(FOURBAR / "task.yaml").override(nodes=5)
     for prob in (task.problem, formulate(task.problem, "absolute")):
         nlp = ffplanner.build(prob, task.transcription)
-        from ffplanner.guess import rigid_guess
+        from ffplanner.transcription.guess import rigid_guess
 
         x = rigid_guess(nlp, prob.seed) + 0.01 * np.random.default_rng(3).normal(size=nlp.n_store)
         _, J = nlp.constraints_and_jacobian(x)
@@ -208,7 +208,7 @@ def test_assembly_error_type():
 @pytest.mark.parametrize("kind", ["point", "weld", "planar_point"])
 def test_closure_kinds_derivatives(kind):
     """3-D point and 6-D weld closures: B and ∂(Bᵀλ)/∂q against finite differences."""
-    from ffplanner.closures import make_closure
+    from ffplanner.model.closures import make_closure
 
     base = ffplanner.System.from_file(ROOT / "robots" / "serial_cart" / "system.yaml")
     c = make_closure("c", base.model, "tip", "arm1", kind, "xy")
@@ -236,7 +236,7 @@ def test_viewer_places_absolute_bodies_like_minimal_kinematics(serial_absolute):
     joint frame where forward kinematics of the joint coordinates puts it."""
     import pinocchio as pin
 
-    from ffplanner.viz import joint_placements
+    from ffplanner.viz.playback import joint_placements
 
     r = serial_absolute
     model = pin.buildModelFromUrdf(r.meta["urdf"])

@@ -8,8 +8,8 @@ import pytest
 from factories import serial_task
 
 from ffplanner import transcribe
-from ffplanner.guess import rigid_guess
-from ffplanner.transcription import TranscriptionOptions
+from ffplanner.transcription.guess import rigid_guess
+from ffplanner.transcription.nlp import TranscriptionOptions
 
 SEEDS = [0, 1, 2]
 
@@ -154,7 +154,7 @@ def test_batch_node_evaluation_matches_node_by_node(robot):
     for position outputs; Pinocchio's frame calls otherwise) against the single-node one."""
     from factories import ROOT
 
-    from ffplanner.system import System
+    from ffplanner.model.system import System
 
     s = System.from_file(ROOT / "robots" / robot / "system.yaml")
     n, nv = 6, s.nv
@@ -178,7 +178,7 @@ def test_output_second_derivatives(robot):
     differences of the analytic Jacobian) against differences of J_y."""
     from factories import ROOT
 
-    from ffplanner.system import System
+    from ffplanner.model.system import System
 
     s = System.from_file(ROOT / "robots" / robot / "system.yaml")
     for seed in SEEDS:
@@ -205,7 +205,7 @@ def test_output_second_derivatives(robot):
 def test_stabilized_jacobian_absolute_formulation():
     """The AbsoluteSystem has no one-pass second derivatives: the generic path (its
     output Hessians row by row) against finite differences."""
-    from ffplanner.absolute import AbsoluteSystem
+    from ffplanner.model.absolute import AbsoluteSystem
 
     task = serial_task(nodes=5)
     problem = replace(task.problem, system=AbsoluteSystem(task.problem.system))

@@ -12,7 +12,7 @@ from factories import SERIAL_SYSTEM, serial_task
 
 import ffplanner
 from ffplanner.cli import main
-from ffplanner.export import ExportOptions, read_ros2, sample_at_rate
+from ffplanner.run.export import ExportOptions, read_ros2, sample_at_rate
 
 
 @pytest.fixture(scope="module")

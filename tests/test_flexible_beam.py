@@ -1,4 +1,4 @@
-"""The generated flexible beam (ffplanner.flexible) against the Euler–Bernoulli beam: the
+"""The generated flexible beam (ffplanner.model.flexible) against the Euler–Bernoulli beam: the
 natural frequencies of the linearized model (Pinocchio's mass matrix and the springs at
 the straight configuration, generalized eigenproblem) against the continuous cantilever
 and pinned–free frequencies, their convergence order, two-plane bending and the
@@ -14,8 +14,8 @@ import scipy.linalg as sla
 from scipy.optimize import brentq
 
 from ffplanner.errors import ConfigError
-from ffplanner.flexible import FlexibleLink, beam_joints, natural_frequencies, write_flexible_link
-from ffplanner.system import System
+from ffplanner.model.flexible import FlexibleLink, beam_joints, natural_frequencies, write_flexible_link
+from ffplanner.model.system import System
 
 L, MASS, EI = 1.0, 1.0, 10.0
 
@@ -214,6 +214,6 @@ def test_ur5_forearm_made_flexible_keeps_mass_and_kinematics(tmp_path, monkeypat
     # the zero-dynamics helper knows the generated joints as a beam
     assert beam_joints(flex)[:3] == ["forearm_link_flex1a", "forearm_link_flex1b", "forearm_link_flex2a"]
     with pytest.raises(ConfigError):  # the beam figure needs the generator's frames
-        from ffplanner.beam_plot import beam_deflection
+        from ffplanner.viz.beam_plot import beam_deflection
 
         beam_deflection(type("R", (), {"q": np.zeros((1, flex.nq)), "t": np.zeros(1)})(), flex)

@@ -12,11 +12,11 @@ import pytest
 from factories import given_grid_task
 from scipy.optimize import brentq
 
-from ffplanner.flexible import write_flexible_link
+from ffplanner.analysis.replay import ReplayOptions, replay
+from ffplanner.analysis.zero_dynamics import zero_dynamics
+from ffplanner.model.flexible import write_flexible_link
+from ffplanner.model.system import System
 from ffplanner.planner import plan
-from ffplanner.replay import ReplayOptions, replay
-from ffplanner.system import System
-from ffplanner.zero_dynamics import zero_dynamics
 
 # a slow module: left out of the fast subset (pytest -m "not slow")
 pytestmark = pytest.mark.slow
@@ -86,7 +86,7 @@ def test_plan_and_replay_small_hub(tmp_path):
     rep = replay(res, system, ReplayOptions())
     assert rep.stats["outputs"]["tip"]["max"] < 5e-3
     # the beam figure's points follow the plan: the tip's world x is the output
-    from ffplanner.beam_plot import beam_deflection, plot_beam
+    from ffplanner.viz.beam_plot import beam_deflection, plot_beam
 
     bm = beam_deflection(res, system)
     assert np.allclose(bm.points[:, -1, 0], res.y[:, 0], atol=1e-12)

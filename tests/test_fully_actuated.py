@@ -6,8 +6,8 @@ import pinocchio as pin
 from factories import serial_task
 
 import ffplanner
-from ffplanner.guess import rigid_guess
-from ffplanner.objectives import ControlEffort, JointMotion
+from ffplanner.problem.objectives import ControlEffort, JointMotion
+from ffplanner.transcription.guess import rigid_guess
 
 
 def test_fully_actuated_u_equals_rnea(serial_system):

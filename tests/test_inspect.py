@@ -10,11 +10,11 @@ import pinocchio as pin
 import pytest
 import yaml
 
-from ffplanner import robots
 from ffplanner.cli import main
 from ffplanner.errors import UnknownNameError
-from ffplanner.inspect import describe
-from ffplanner.system import System
+from ffplanner.model import robots
+from ffplanner.model.inspect import describe
+from ffplanner.model.system import System
 
 ROOT = Path(__file__).resolve().parents[1]
 

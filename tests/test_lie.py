@@ -13,9 +13,9 @@ import pinocchio as pin
 import pytest
 from factories import given_grid_task
 
-from ffplanner.guess import rigid_guess
+from ffplanner.model.system import load_system
 from ffplanner.planner import build, plan
-from ffplanner.system import load_system
+from ffplanner.transcription.guess import rigid_guess
 
 ROOT = Path(__file__).resolve().parents[1]
 CONT = ROOT / "robots" / "serial_cart_continuous" / "task.yaml"
@@ -141,7 +141,7 @@ def test_limits_on_continuous_model_match_revolute():
     same result as on the revolute model."""
     from dataclasses import replace as _replace
 
-    from ffplanner.limits import Bound, Limits
+    from ffplanner.problem.limits import Bound, Limits
 
     lim = Limits(
         (
@@ -169,8 +169,8 @@ def test_floating_base_derivatives_on_manifold(base, nq, nv):
     """UR5 on a passive floating base (a space robot, gravity off), tool pose as output:
     dynamics derivatives and the transcription's constraint Jacobian against central
     differences along pin.integrate / retract."""
-    from ffplanner.paths import Hold, Horizon, Quintic, Reference
-    from ffplanner.problem import Problem
+    from ffplanner.problem.paths import Hold, Horizon, Quintic, Reference
+    from ffplanner.problem.task import Problem
 
     s = load_system(
         "ur5",

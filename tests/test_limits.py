@@ -11,12 +11,12 @@ import pytest
 from factories import given_grid_task
 
 from ffplanner.errors import ConfigError, UnknownNameError
-from ffplanner.guess import rigid_guess
-from ffplanner.limits import Bound, Limits, Rest, violation
-from ffplanner.objectives import ControlEffort, PassiveMotion
+from ffplanner.model.system import load_system
 from ffplanner.planner import build, plan
-from ffplanner.sqp import Status
-from ffplanner.system import load_system
+from ffplanner.problem.limits import Bound, Limits, Rest, violation
+from ffplanner.problem.objectives import ControlEffort, PassiveMotion
+from ffplanner.solvers.sqp import Status
+from ffplanner.transcription.guess import rigid_guess
 
 ROOT = Path(__file__).resolve().parents[1]
 TASK = ROOT / "robots" / "serial_cart" / "task.yaml"

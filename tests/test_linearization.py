@@ -14,8 +14,7 @@ import pytest
 import scipy.linalg as sla
 from scipy.integrate import solve_ivp
 
-from ffplanner.errors import ConfigError
-from ffplanner.linearization import (
+from ffplanner.analysis.linearization import (
     ClosedChainError,
     Linearization,
     LQRWeights,
@@ -31,10 +30,11 @@ from ffplanner.linearization import (
     transition_growth,
     tvlqr,
 )
+from ffplanner.analysis.replay import forward_dynamics, replay
+from ffplanner.errors import ConfigError
+from ffplanner.model.system import load_system
 from ffplanner.planner import plan
-from ffplanner.problem import load_task
-from ffplanner.replay import forward_dynamics, replay
-from ffplanner.system import load_system
+from ffplanner.problem.task import load_task
 
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"
 

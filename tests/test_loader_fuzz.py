@@ -70,7 +70,7 @@ def _load(system_doc, task_doc, raw_system=None, raw_task=None):
             task = ffplanner.load_task(d / "task.yaml")
             # building the NLP and the guess validates the rest (paths vs outputs, reach)
             nlp = ffplanner.build(task.problem.with_nodes(5), task.transcription)
-            from ffplanner.guess import rigid_guess
+            from ffplanner.transcription.guess import rigid_guess
 
             rigid_guess(nlp, task.problem.seed)
         except FFPlannerError as exc:

@@ -10,9 +10,9 @@ import yaml
 
 import ffplanner
 from ffplanner.errors import ConfigError, CountError, UnknownNameError
-from ffplanner.guess import rigid_guess
-from ffplanner.system import System
-from ffplanner.transcription import transcribe
+from ffplanner.model.system import System
+from ffplanner.transcription.guess import rigid_guess
+from ffplanner.transcription.nlp import transcribe
 
 FINGERS = {"panda_finger_joint1": 0.03, "panda_finger_joint2": 0.01}
 HAND = {"frame": "panda_hand_tcp", "components": ["x", "y", "z"]}
@@ -144,7 +144,7 @@ def test_fewer_actuators_than_output_components_is_refused(tmp_path):
         yaml.safe_dump({"robot": "ur5", "passive": {"elbow_joint": {"stiffness": 300.0}}, "outputs": outputs})
     )
     system = System.from_file(tmp_path / "system.yaml")
-    from ffplanner.transcription import check_counts
+    from ffplanner.transcription.nlp import check_counts
 
     with pytest.raises(CountError) as exc:
         check_counts(system)

@@ -11,8 +11,8 @@ import pytest
 from factories import ROOT, SERIAL_SYSTEM, serial_task
 
 import ffplanner
+from ffplanner.analysis.mujoco_replay import MujocoOptions, compile_model, mujoco_replay
 from ffplanner.cli import main
-from ffplanner.mujoco_replay import MujocoOptions, compile_model, mujoco_replay
 
 KINOVA_SYSTEM = ROOT / "robots" / "kinova_elastic" / "system.yaml"
 UR5_SYSTEM = ROOT / "robots" / "ur5_elastic" / "system.yaml"
@@ -108,7 +108,7 @@ def test_fourbar_closure_as_equality(tmp_path):
     assert result.converged
     r = mujoco_replay(result, task.problem.system, MujocoOptions(timestep=2e-4))
     assert r.stats["max_closure_violation"] < 1e-4
-    own = ffplanner.replay.replay(result, task.problem.system)
+    own = ffplanner.analysis.replay.replay(result, task.problem.system)
     assert r.max_deviation("point") == pytest.approx(own.max_deviation("point"), rel=0.1)
 
 

@@ -8,10 +8,10 @@ import pytest
 from factories import ROOT, given_grid_task
 
 import ffplanner
-from ffplanner.absolute import AbsoluteSystem
-from ffplanner.guess import rigid_guess
-from ffplanner.servo_ivp import integrate_servo
-from ffplanner.zero_dynamics import zero_dynamics
+from ffplanner.analysis.servo_ivp import integrate_servo
+from ffplanner.analysis.zero_dynamics import zero_dynamics
+from ffplanner.model.absolute import AbsoluteSystem
+from ffplanner.transcription.guess import rigid_guess
 
 TASK = ROOT / "robots" / "parallel_3rpr" / "task.yaml"
 

@@ -10,8 +10,8 @@ import pytest
 from factories import given_grid_task
 
 from ffplanner.errors import ConfigError
-from ffplanner.paths import Arc3, Horizon, Line, Quintic, Reference, Samples, Spline
 from ffplanner.planner import plan
+from ffplanner.problem.paths import Arc3, Horizon, Line, Quintic, Reference, Samples, Spline
 
 ROOT = Path(__file__).resolve().parents[1]
 SERIAL = ROOT / "robots" / "serial_cart"

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import ffplanner
-from ffplanner.paths import Arc, Horizon, Line, Quintic, Reference, Septic
+from ffplanner.problem.paths import Arc, Horizon, Line, Quintic, Reference, Septic
 
 
 @pytest.mark.parametrize("law", [Quintic(), Septic()])

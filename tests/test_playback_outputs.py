@@ -19,11 +19,12 @@ import yaml
 from _viz_helpers import decode
 
 import ffplanner
-from ffplanner.guess import rigid_guess
-from ffplanner.result import Result
-from ffplanner.sqp import Status
-from ffplanner.transcription import transcribe
-from ffplanner.viz import (
+from ffplanner.run.result import Result
+from ffplanner.solvers.sqp import Status
+from ffplanner.transcription.guess import rigid_guess
+from ffplanner.transcription.nlp import transcribe
+from ffplanner.viz.outputs import output_markers, overlay
+from ffplanner.viz.playback import (
     build_scene,
     camera_view,
     joint_placements,
@@ -31,7 +32,6 @@ from ffplanner.viz import (
     playback_html,
     robot_models,
 )
-from ffplanner.viz_outputs import output_markers, overlay
 
 # a slow module: left out of the fast subset (pytest -m "not slow")
 pytestmark = pytest.mark.slow
@@ -158,7 +158,7 @@ def test_relative_offset_and_orientation_outputs_are_drawn_at_their_place(tmp_pa
     np.testing.assert_allclose(markers["tool_f"].achieved, tool, atol=1e-12)
     np.testing.assert_allclose(markers["tool_f"].desired, tool, atol=1e-8)
     # the drawn desired point, seen from the shoulder frame, is the prescribed path
-    from ffplanner.viz_outputs import frame_transforms
+    from ffplanner.viz.outputs import frame_transforms
 
     Ts = frame_transforms(model, P, "shoulder_link")
     local = np.einsum("nji,nj->ni", Ts[:, :3, :3], markers["tool_f"].desired - Ts[:, :3, 3])
@@ -218,7 +218,7 @@ def test_locked_panda_page_is_small_fast_and_framed(tmp_path):
 
 # ------------------------------------------------------------- joints.png, Lie groups
 def test_continuous_joints_are_plotted_as_angles_like_the_revolute_model():
-    from ffplanner.plotting import joint_figure, joint_series
+    from ffplanner.viz.plots import joint_figure, joint_series
 
     cont = guess_result(
         ffplanner.load_task(ROOT / "robots" / "serial_cart_continuous" / "task.yaml").override(tol=0)
@@ -237,8 +237,8 @@ def test_continuous_joints_are_plotted_as_angles_like_the_revolute_model():
 def test_floating_base_is_plotted_as_position_and_rpy():
     import pinocchio as pin
 
-    from ffplanner.plotting import joint_series
-    from ffplanner.system import load_system
+    from ffplanner.model.system import load_system
+    from ffplanner.viz.plots import joint_series
 
     s = load_system("ur5", {"base": {}}, {"tool": {"frame": "tool0", "components": ["x"]}}, base="free-flyer")
     rng = np.random.default_rng(3)

@@ -13,7 +13,7 @@ from factories import given_grid_task
 
 import ffplanner
 from ffplanner.cli import main
-from ffplanner.plotting import (
+from ffplanner.viz.plots import (
     ERROR_FLOOR,
     control_figure,
     joint_figure,
@@ -145,7 +145,7 @@ def test_plot_command_overlays_runs(serial_run_dir, other, tmp_path, capsys):
 
 
 def test_accuracy_figure_shows_error_tolerance_and_steps(other, close_figures):
-    from ffplanner.plotting import accuracy_figure
+    from ffplanner.viz.plots import accuracy_figure
 
     fig = accuracy_figure([other])
     err_ax, step_ax = fig.axes[:2]

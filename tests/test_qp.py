@@ -10,10 +10,10 @@ import scipy.sparse as sp
 from factories import serial_task
 
 import ffplanner
-from ffplanner.guess import rigid_guess
 from ffplanner.planner import build
-from ffplanner.qp import KKTQP
-from ffplanner.qp_basis import BasisQP
+from ffplanner.solvers.qp import KKTQP
+from ffplanner.solvers.qp_basis import BasisQP
+from ffplanner.transcription.guess import rigid_guess
 
 
 def _dense_reference(H, g, A, b):

@@ -8,7 +8,7 @@ import pytest
 from factories import ROOT
 
 import ffplanner
-from ffplanner.replay import ReplayOptions, replay
+from ffplanner.analysis.replay import ReplayOptions, replay
 
 # a slow module: left out of the fast subset (pytest -m "not slow")
 pytestmark = pytest.mark.slow

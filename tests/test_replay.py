@@ -11,11 +11,8 @@ import numpy as np
 import pytest
 from factories import given_grid_task, serial_task
 
-from ffplanner.cli import main
-from ffplanner.errors import ConfigError
-from ffplanner.linearization import ClosedChainError, LQRWeights
-from ffplanner.planner import plan
-from ffplanner.replay import (
+from ffplanner.analysis.linearization import ClosedChainError, LQRWeights
+from ffplanner.analysis.replay import (
     ReplayOptions,
     check_consistency,
     forward_dynamics,
@@ -23,8 +20,11 @@ from ffplanner.replay import (
     system_for_run,
     write_replay,
 )
-from ffplanner.result import write_run
-from ffplanner.system import System
+from ffplanner.cli import main
+from ffplanner.errors import ConfigError
+from ffplanner.model.system import System
+from ffplanner.planner import plan
+from ffplanner.run.result import write_run
 
 TASK = Path(__file__).resolve().parents[1] / "robots" / "serial_cart" / "task.yaml"
 
@@ -185,7 +185,7 @@ def test_constrained_dynamics_satisfies_the_dae():
     """KKT accelerations: EoM with B^T lambda, and B qdd + Bdot v = 0 (Bdot v by differences)."""
     import pinocchio as pin
 
-    from ffplanner.replay import constrained_dynamics
+    from ffplanner.analysis.replay import constrained_dynamics
 
     sys = given_grid_task(FOURBAR).problem.system
     data = sys.model.createData()
@@ -254,7 +254,7 @@ def test_lie_group_replay_matches_the_euclidean_one(tmp_path):
 
 def test_absolute_formulation_run_replays_on_the_minimal_tree(task):
     """An absolute-coordinate run (16 coordinates) replays on the 4-coordinate tree."""
-    from ffplanner.replay import minimal_view
+    from ffplanner.analysis.replay import minimal_view
 
     t = task.override(nodes=50, formulation="absolute")
     res = plan(t)

@@ -6,10 +6,10 @@ import numpy as np
 from factories import serial_task
 
 import ffplanner
-from ffplanner.guess import rigid_guess
-from ffplanner.paths import Line, Quintic, Reference
-from ffplanner.servo_ivp import integrate_servo
-from ffplanner.system import Output, System
+from ffplanner.analysis.servo_ivp import integrate_servo
+from ffplanner.model.system import Output, System
+from ffplanner.problem.paths import Line, Quintic, Reference
+from ffplanner.transcription.guess import rigid_guess
 
 
 def _start(task):

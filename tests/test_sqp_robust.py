@@ -15,12 +15,12 @@ import scipy.sparse as sp
 from factories import ROOT, serial_task
 
 import ffplanner
-from ffplanner import sqp
 from ffplanner.errors import ConfigError
-from ffplanner.guess import rigid_guess
-from ffplanner.qp_basis import BasisQP
-from ffplanner.sqp_measures import Scales, with_diagonal
-from ffplanner.sqp_steps import QPBackends, curvature_loop
+from ffplanner.solvers import sqp
+from ffplanner.solvers.qp_basis import BasisQP
+from ffplanner.solvers.sqp_measures import Scales, with_diagonal
+from ffplanner.solvers.sqp_steps import QPBackends, curvature_loop
+from ffplanner.transcription.guess import rigid_guess
 
 
 class Toy:

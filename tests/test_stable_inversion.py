@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from factories import given_grid_task
 
-from ffplanner import stable_inversion as si
+from ffplanner.analysis import stable_inversion as si
 from ffplanner.errors import FFPlannerError
 from ffplanner.planner import plan
-from ffplanner.problem import Problem
+from ffplanner.problem.task import Problem
 
 TASK = Path(__file__).resolve().parents[1] / "robots" / "serial_cart" / "task.yaml"
 

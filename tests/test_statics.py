@@ -12,8 +12,8 @@ import yaml
 
 import ffplanner
 from ffplanner.errors import SingularOutputError, UnreachablePathError
-from ffplanner.guess import rigid_guess
-from ffplanner.transcription import transcribe
+from ffplanner.transcription.guess import rigid_guess
+from ffplanner.transcription.nlp import transcribe
 
 ROOT = Path(__file__).resolve().parents[1]
 

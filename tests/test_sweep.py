@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 from factories import serial_task
 
+from ffplanner.analysis.replay import system_for_run
 from ffplanner.cli import main
 from ffplanner.errors import ConfigError, FFPlannerError, UnknownNameError
-from ffplanner.parameters import apply_parameters, expand, parse_param, valid_parameters, validate
-from ffplanner.replay import system_for_run
+from ffplanner.problem.parameters import apply_parameters, expand, parse_param, valid_parameters, validate
 from ffplanner.sweep import sweep, write_sweep
 
 # a slow module: left out of the fast subset (pytest -m "not slow")

@@ -20,7 +20,7 @@ from _viz_helpers import animation_tracks, decode, free_port, port_is_free
 
 from ffplanner import FFPlannerError
 from ffplanner.cli import main
-from ffplanner.viz import (
+from ffplanner.viz.playback import (
     FPS,
     PlaybackServer,
     frame_positions,
@@ -39,7 +39,7 @@ T_END = 2.0  # serial reference horizon [s]
 @pytest.fixture(scope="module")
 def scene_commands(serial_run):
     vis = offline_visualizer()
-    from ffplanner.viz import build_scene
+    from ffplanner.viz.playback import build_scene
 
     build_scene(vis, serial_run)
     return decode(vis.window.messages())
@@ -117,7 +117,7 @@ def test_scene_has_urdf_visuals_lines_and_whole_horizon_animation(serial_run, sc
 
 
 def test_urdf_without_visuals_gets_link_geometry(serial_run, tmp_path):
-    from ffplanner.viz import build_scene
+    from ffplanner.viz.playback import build_scene
 
     text = Path(serial_run.meta["urdf"]).read_text()
     bare = tmp_path / "bare.urdf"
@@ -135,7 +135,7 @@ def test_urdf_without_visuals_gets_link_geometry(serial_run, tmp_path):
 
 
 def test_loop_closures_are_drawn_at_both_frames(serial_run):
-    from ffplanner.viz import build_scene
+    from ffplanner.viz.playback import build_scene
 
     # a closure between two frames that coincide (joint3 frame and arm3 body): markers coincide
     res = dataclasses.replace(

@@ -12,10 +12,10 @@ import pytest
 import scipy.linalg as sla
 from factories import given_grid_task
 
-from ffplanner.guess import rigid_guess
-from ffplanner.paths import Horizon
+from ffplanner.analysis.zero_dynamics import check_horizon, suggest_horizon, zero_dynamics
 from ffplanner.planner import build, plan
-from ffplanner.zero_dynamics import check_horizon, suggest_horizon, zero_dynamics
+from ffplanner.problem.paths import Horizon
+from ffplanner.transcription.guess import rigid_guess
 
 TASK = Path(__file__).resolve().parents[1] / "robots" / "serial_cart" / "task.yaml"
 
@@ -90,7 +90,7 @@ def test_serial_suggestion_same_order_as_paper(setup):
 
 def test_no_warning_for_reference_horizon(setup, caplog):
     task, nlp, x0 = setup
-    with caplog.at_level(logging.WARNING, logger="ffplanner.zero_dynamics"):
+    with caplog.at_level(logging.WARNING, logger="ffplanner.analysis.zero_dynamics"):
         check_horizon(nlp, x0)
     assert not [r for r in caplog.records if "actuation" in r.getMessage()]
 
@@ -101,7 +101,7 @@ def test_plan_warns_when_pre_too_short(setup, caplog):
     hz = ref.horizon
     short = Horizon(0.02, hz.motion, hz.post, hz.nodes)
     prob = replace(task.problem, reference=type(ref)(ref.paths, ref.law, short))
-    with caplog.at_level(logging.WARNING, logger="ffplanner.zero_dynamics"):
+    with caplog.at_level(logging.WARNING, logger="ffplanner.analysis.zero_dynamics"):
         r = plan(replace(task, problem=prob))
     msgs = [rec.getMessage() for rec in caplog.records]
     assert any(m.startswith("pre-actuation of 0.02 s is short") for m in msgs), msgs

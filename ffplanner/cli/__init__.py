@@ -12,14 +12,14 @@ import logging
 import signal
 import sys
 
-from ..errors import FFPlannerError
+from ffplanner.errors import FFPlannerError
 
 #: subcommand modules, in the order ``--help`` lists them
 COMMANDS = ("plan", "view", "plot", "replay", "export", "sweep", "bench", "inspect")
 
 
 def _parser() -> argparse.ArgumentParser:
-    from .. import __version__
+    from ffplanner import __version__
 
     parser = argparse.ArgumentParser(
         prog="ffplanner",

@@ -12,9 +12,9 @@ import logging
 import sys
 from pathlib import Path
 
-from ..bench import BenchConfig, markdown, run_benchmarks
-from ..errors import ConfigError
-from ..progress import bar
+from ffplanner.bench import BenchConfig, markdown, run_benchmarks
+from ffplanner.errors import ConfigError
+from ffplanner.progress import bar
 
 _log = logging.getLogger(__name__)
 

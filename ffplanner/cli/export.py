@@ -1,10 +1,10 @@
 """``ffplanner export RUN --rate HZ --format csv|ros2|npz|json --out PATH``: the plan at a
 controller's rate (cubic Hermite q, v; piecewise linear u and accelerations; see
-:mod:`ffplanner.export`)."""
+:mod:`ffplanner.run.export`)."""
 
 from __future__ import annotations
 
-from ..export import FORMATS, ExportOptions, export_run
+from ffplanner.run.export import FORMATS, ExportOptions, export_run
 
 
 def register(sub) -> None:

@@ -22,8 +22,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ..errors import ConfigError
-    from ..inspect import as_json_ready, describe, text
+    from ffplanner.errors import ConfigError
+    from ffplanner.model.inspect import as_json_ready, describe, text
 
     if (args.robot is None) == (args.source is None):
         raise ConfigError(

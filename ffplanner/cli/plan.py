@@ -8,11 +8,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError
-from ..planner import plan
-from ..problem import load_task
-from ..progress import bar
-from ..result import Result, write_run
+from ffplanner.errors import ConfigError
+from ffplanner.planner import plan
+from ffplanner.problem.task import load_task
+from ffplanner.progress import bar
+from ffplanner.run.result import Result, write_run
 
 _log = logging.getLogger(__name__)
 
@@ -78,16 +78,16 @@ def run_extras(plots: bool, playback: bool):
     def extras(folder: Path, result: Result) -> None:
         if plots:
             try:
-                from ..plotting import write_plots
+                from ffplanner.viz.plots import write_plots
             except ImportError:
-                _log.warning("plots skipped: ffplanner.plotting is not available")
+                _log.warning("plots skipped: ffplanner.viz.plots is not available")
             else:
                 write_plots(folder, result)
         if playback:
             try:
-                from ..viz import write_playback_html
+                from ffplanner.viz.playback import write_playback_html
             except ImportError:
-                _log.warning("playback skipped: ffplanner.viz is not available")
+                _log.warning("playback skipped: ffplanner.viz.playback is not available")
             else:
                 write_playback_html(folder / "playback.html", result)
 
@@ -96,14 +96,14 @@ def run_extras(plots: bool, playback: bool):
 
 def run(args) -> int:
     if args.robot == "list":
-        from ..robots import available
+        from ffplanner.model.robots import available
 
         print("\n".join(available()))
         return 0
     if not args.out and not args.classical:
         raise ConfigError("missing", field="--out", expected="the run folder to write")
     if not args.classical:  # refuse a bad --out before any work: nothing is touched
-        from ..runfolder import run_targets
+        from ffplanner.run.runfolder import run_targets
 
         out, diag = run_targets(args.out)
     system = _robot_system(args.task, args.robot) if args.robot else None
@@ -190,8 +190,8 @@ def _num(value, fmt: str = ".3e") -> str:
 
 def _robot_system(task_file: str, robot: str):
     """The task's system overlay applied to example-robot-data's ``robot``."""
-    from ..config import Section, load_yaml
-    from ..system import System
+    from ffplanner.config import Section, load_yaml
+    from ffplanner.model.system import System
 
     tpath = Path(task_file)
     sys_file = (tpath.parent / Section(load_yaml(tpath), tpath).string("system")).resolve()
@@ -202,9 +202,9 @@ def _robot_system(task_file: str, robot: str):
 
 
 def _classical(task) -> int:
-    from ..guess import rigid_guess
-    from ..planner import build
-    from ..servo_ivp import integrate_servo
+    from ffplanner.analysis.servo_ivp import integrate_servo
+    from ffplanner.planner import build
+    from ffplanner.transcription.guess import rigid_guess
 
     nlp = build(task.problem, task.transcription)
     q0 = nlp.split(rigid_guess(nlp, task.problem.seed))["q"][0]

@@ -1,8 +1,8 @@
 """``ffplanner replay RUN_DIR``: replay the planned controls in an independent simulator.
 
-``--engine pinocchio`` (default): Pinocchio's ABA + SciPy (:mod:`ffplanner.replay`),
+``--engine pinocchio`` (default): Pinocchio's ABA + SciPy (:mod:`ffplanner.analysis.replay`),
 ``replay.json``; ``--engine mujoco``: MuJoCo compiles the same URDF
-(:mod:`ffplanner.mujoco_replay`), ``replay_mujoco.json`` in the same structure.
+(:mod:`ffplanner.analysis.mujoco_replay`), ``replay_mujoco.json`` in the same structure.
 
 Writes ``replay.json`` and ``replay.png`` into the run folder and prints the output
 deviation (max and RMS per output) and whether the linearized open loop is unstable
@@ -15,10 +15,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ConfigError
-from ..linearization import ClosedChainError
-from ..progress import bar
-from ..replay import METHODS, ReplayOptions, replay, system_for_run, write_replay
+from ffplanner.analysis.linearization import ClosedChainError
+from ffplanner.analysis.replay import METHODS, ReplayOptions, replay, system_for_run, write_replay
+from ffplanner.errors import ConfigError
+from ffplanner.progress import bar
 
 
 def _gains(text: str | None, flag: str) -> tuple[float, ...]:
@@ -160,8 +160,8 @@ def _run_mujoco(args, result, system, reference, samples, kp, kd) -> int:
     import json
     from pathlib import Path
 
-    from ..mujoco_replay import MujocoOptions, mujoco_replay
-    from ..replay import check_consistency, minimal_view
+    from ffplanner.analysis.mujoco_replay import MujocoOptions, mujoco_replay
+    from ffplanner.analysis.replay import check_consistency, minimal_view
 
     if args.lqr:
         raise ConfigError(

@@ -12,10 +12,10 @@ from __future__ import annotations
 import logging
 import math
 
-from ..parameters import parse_param
-from ..progress import bar
-from ..runfolder import check_target
-from ..sweep import sweep, write_sweep
+from ffplanner.problem.parameters import parse_param
+from ffplanner.progress import bar
+from ffplanner.run.runfolder import check_target
+from ffplanner.sweep import sweep, write_sweep
 
 
 def register(sub) -> None:
@@ -71,7 +71,7 @@ def run(args) -> int:
     for text in args.param:
         name, values = parse_param(text)
         if name in params:
-            from ..errors import ConfigError
+            from ffplanner.errors import ConfigError
 
             raise ConfigError(
                 f"parameter '{name}' given twice",

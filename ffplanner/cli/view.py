@@ -34,10 +34,10 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ..viz import PlaybackServer, load_run, write_playback_html
+    from ffplanner.viz.playback import PlaybackServer, load_run, write_playback_html
 
     if args.html:  # before the work: never replace a file ffplanner did not write
-        from ..runfolder import check_replaceable
+        from ffplanner.run.runfolder import check_replaceable
 
         check_replaceable(Path(args.html), "--html")
     result = load_run(args.run_dir)
@@ -46,7 +46,7 @@ def run(args) -> int:
         print(f"playback page: {path} (open it in a browser; add #t=SECONDS to pause at a time)")
         return 0
     if args.port is not None and not 0 < args.port < 65536:
-        from ..errors import FFPlannerError
+        from ffplanner.errors import FFPlannerError
 
         raise FFPlannerError(f"--port {args.port}: expected a TCP port between 1 and 65535")
     server = PlaybackServer(result, host=args.host, port=args.port, mesh_dirs=args.allow_mesh_dir).start()

@@ -1,6 +1,6 @@
 #!/usr/bin/env python
 """Write the single flexible link on a rotary hub (robot.urdf, system.yaml, task.yaml) into
-this folder with ffplanner.flexible; the parameters are explained in README.md.
+this folder with ffplanner.model.flexible; the parameters are explained in README.md.
 
     python robots/flexible_hub/generate.py [--segments 16] [--out FOLDER]
 """
@@ -8,7 +8,7 @@ this folder with ffplanner.flexible; the parameters are explained in README.md.
 import argparse
 from pathlib import Path
 
-from ffplanner.flexible import write_flexible_link
+from ffplanner.model.flexible import write_flexible_link
 
 # beam L = 1 m, m = 1 kg, EI = 10 N m^2 (the generator's defaults), hub inertia 0.1 kg m^2,
 # 1 % modal damping of the first mode; the tip's arc moves 0.4 m (about 23 degrees)

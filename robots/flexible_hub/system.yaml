@@ -1,4 +1,4 @@
-# Flexible link, n = 16 rigid finite elements (ffplanner.flexible): EI = 10 N m^2, L = 1 m, m = 1 kg, base hub, planar bending, beta = 0.000908179 s.
+# Flexible link, n = 16 rigid finite elements (ffplanner.model.flexible): EI = 10 N m^2, L = 1 m, m = 1 kg, base hub, planar bending, beta = 0.000908179 s.
 name: flexible_hub
 urdf: robot.urdf
 gravity: [0.0, 0.0, 0.0]

@@ -1,7 +1,7 @@
 # Kinova Jaco 2 j2s6s200 (6 DOF, 2 fingers fixed in the URDF) from example-robot-data
 # with joint 3 (the elbow) passive and elastic, gravity on. Joints 1, 4 and 6 are
 # continuous (nq = 9, nv = 6). The URDF and its meshes come from the installed
-# example-robot-data package (ffplanner.robots).
+# example-robot-data package (ffplanner.model.robots).
 name: kinova_elastic
 robot: kinova                  # example-robot-data kinova_description/robots/kinova.urdf
 gravity: [0.0, 0.0, -9.81]

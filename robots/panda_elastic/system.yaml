@@ -1,6 +1,6 @@
 # Franka Emika Panda from example-robot-data (7 arm joints + 2 prismatic finger joints)
 # with joint 3 passive and elastic, gravity on. The URDF and its meshes come from the
-# installed example-robot-data package (ffplanner.robots); both of its Panda URDFs
+# installed example-robot-data package (ffplanner.model.robots); both of its Panda URDFs
 # (panda, panda_collision) have the fingers, and a system file cannot lock joints, so the
 # fingers are actuated and held at 0.02 m by two outputs (see task.yaml).
 name: panda_elastic

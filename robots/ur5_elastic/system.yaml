@@ -1,6 +1,6 @@
 # UR5 from example-robot-data with the elbow passive and elastic (an elastic
 # transmission whose motor is switched off), gravity on. The URDF and its meshes come
-# from the installed example-robot-data package (ffplanner.robots).
+# from the installed example-robot-data package (ffplanner.model.robots).
 name: ur5_elastic
 robot: ur5                     # example-robot-data ur_description/urdf/ur5_robot.urdf
 gravity: [0.0, 0.0, -9.81]

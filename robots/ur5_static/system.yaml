@@ -2,7 +2,7 @@
 # whose motor is switched off), gravity on. The spring is relaxed at 1.6 rad; gravity
 # deflects it. No hand-computed rest: the initial guess solves the inverse kinematics and
 # the elbow's statics K (q - rest) = -g(q) together, so the start and end poses are static
-# equilibria (ffplanner/guess.py). 'actuated' is left out: every joint not passive is.
+# equilibria (ffplanner/transcription/guess.py). 'actuated' is left out: every joint not passive is.
 name: ur5_static
 robot: ur5                     # example-robot-data ur_description/urdf/ur5_robot.urdf
 gravity: [0.0, 0.0, -9.81]

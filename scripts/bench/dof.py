@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""DOF scaling: the generated flexible link (ffplanner.flexible) with n = 2 … 32 segments
+"""DOF scaling: the generated flexible link (ffplanner.model.flexible) with n = 2 … 32 segments
 at N = 100; time per SQP iteration vs DOF and its fitted exponent.
 
     python scripts/bench/dof.py [--segments 2,4,8,16,32] [--repeats 5] [--out FILE]

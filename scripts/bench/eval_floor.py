@@ -14,9 +14,9 @@ import numpy as np
 import pinocchio as pin
 
 from ffplanner.bench import SERIAL_TASK
-from ffplanner.guess import rigid_guess
-from ffplanner.problem import load_task
-from ffplanner.transcription import transcribe
+from ffplanner.problem.task import load_task
+from ffplanner.transcription.guess import rigid_guess
+from ffplanner.transcription.nlp import transcribe
 
 ap = argparse.ArgumentParser()
 ap.add_argument("--nodes", type=int, default=100)

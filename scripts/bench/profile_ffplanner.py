@@ -12,7 +12,7 @@ import pstats
 
 from ffplanner.bench import SERIAL_TASK
 from ffplanner.planner import plan
-from ffplanner.problem import load_task
+from ffplanner.problem.task import load_task
 
 ap = argparse.ArgumentParser()
 ap.add_argument("--nodes", type=int, default=100)

@@ -24,10 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ffplanner import stable_inversion as si
-from ffplanner.parameters import apply_parameters
-from ffplanner.problem import load_task
-from ffplanner.result import Result
+from ffplanner.analysis import stable_inversion as si
+from ffplanner.problem.parameters import apply_parameters
+from ffplanner.problem.task import load_task
+from ffplanner.run.result import Result
 
 
 def _rel(a: np.ndarray, b: np.ndarray) -> float:
@@ -149,7 +149,7 @@ def _plot(curves, names, control, against, path: Path) -> None:
     ax1.legend(fontsize=7, ncol=2)
     fig.suptitle(f"{control}: cases against {against}")
     fig.tight_layout()
-    from ffplanner.plotting import save_figure
+    from ffplanner.viz.plots import save_figure
 
     save_figure(fig, path)
     plt.close(fig)

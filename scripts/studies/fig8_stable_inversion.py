@@ -3,7 +3,7 @@
     python scripts/studies/fig8_stable_inversion.py [--nodes 100,150,200]
         [--servo index3,stabilized] [--out runs/studies/fig8_stable_inversion]
 
-Solves the stable-inversion BVP once (:mod:`ffplanner.stable_inversion`), plans the task
+Solves the stable-inversion BVP once (:mod:`ffplanner.analysis.stable_inversion`), plans the task
 at each N with the paper's index-3 servo constraints and with the stabilized index-2
 ones (``scheme.stabilized``), and prints the relative L2 differences of β(t) and of every control on the
 planner's grid, and the relative difference of J. Writes ``fig8.json`` and
@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ffplanner import stable_inversion as si
+from ffplanner.analysis import stable_inversion as si
 from ffplanner.planner import plan
-from ffplanner.problem import load_task
+from ffplanner.problem.task import load_task
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -106,7 +106,7 @@ def _plot(inv, runs, path: Path) -> None:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
     fig.tight_layout()
-    from ffplanner.plotting import save_figure
+    from ffplanner.viz.plots import save_figure
 
     save_figure(fig, path)
     plt.close(fig)

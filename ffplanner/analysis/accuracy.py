@@ -1,0 +1,377 @@
+"""How accurate a plan is: per-interval defects of the true dynamics, the output error
+they add up to, and whether the controls oscillate from node to node.
+
+A plan is a discrete solution: the generalized-α formulae (Eq. 13) hold between the
+nodes, the equations of motion only at them. On each interval ``[t_k, t_{k+1}]`` this
+module starts the model's *true* dynamics from the planned state ``(q_k, v_k)`` and
+drives it with the planned controls, interpolated piecewise linearly as the replay does
+(:mod:`ffplanner.analysis.replay`), and measures where it lands against the planned
+``(q_{k+1}, v_{k+1})``: the *defect* ``δ_k`` (tangent coordinates). The intervals are
+short, so an unstable open loop does not matter for one interval.
+
+The plan's *estimated output error* propagates the defects along the plan's
+linearization, ``e_{k+1} = Φ_k e_k + δ_k`` with ``Φ_k`` the state-transition matrix of
+the interval; where the open loop is unstable, ``Φ_k`` is the closed loop under the
+plan's own time-varying LQR feedback (the stabilized replay, ``replay --lqr``), so the
+estimate measures the feed-forward and not the instability. The output error is
+``J_y(q_k) e_q,k``, per named output the Euclidean norm of its components, in the
+output's own unit (m for positions, rad for orientations). docs/accuracy.md has the
+derivation and the measured honesty of the estimate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from ffplanner.analysis.accuracy_report import AccuracyReport, Level
+from ffplanner.analysis.linearization import (
+    default_weights,
+    discretize,
+    is_unstable,
+    linearize,
+    open_loop_growth,
+    product_growth,
+    tvlqr,
+)
+from ffplanner.analysis.refine import zigzag
+from ffplanner.errors import ConfigError
+from ffplanner.model.dynamics import constrained_dynamics, forward_dynamics
+from ffplanner.model.system import System
+
+# RK4 sub-steps per interval are doubled until two successive answers agree to this
+# fraction of the defect (the integration error must not pollute the estimate)
+_SUBSTEP_RTOL = 1e-2
+_MAX_SUBSTEPS = 256
+REFINEMENTS = ("non-uniform", "uniform")
+
+
+@dataclass(frozen=True)
+class AccuracyOptions:
+    """What accuracy a plan must reach, and the caps of grid refinement.
+
+    Attributes:
+        tolerance: the estimated output error allowed [each output's unit: m or rad];
+            ``0`` keeps the given grid (no refinement, no ``unresolved`` for error).
+        max_nodes: refinement stops (status ``unresolved``) before a grid would exceed it.
+        max_levels: refinement levels at most (each one a warm-started solve).
+        max_time_s: wall time [s] of all levels after which refinement stops.
+        zigzag_limit: the largest allowed node-to-node oscillation of each control,
+            the 95th percentile of ``|u_k − ū_k|`` (``ū_k`` the linear interpolant of
+            its neighbours) relative to ``max |u|``.
+        refinement: ``"non-uniform"`` (nodes where the error arises) or ``"uniform"``
+            (every step divided alike; for comparison).
+    """
+
+    tolerance: float = 1e-4
+    max_nodes: int = 4000
+    max_levels: int = 8
+    max_time_s: float = 900.0
+    zigzag_limit: float = 0.15
+    refinement: str = "non-uniform"
+
+    def __post_init__(self) -> None:
+        if self.refinement not in REFINEMENTS:
+            raise ConfigError(
+                f"got {self.refinement!r}",
+                field="accuracy.refinement",
+                expected="one of " + ", ".join(REFINEMENTS),
+            )
+        if isinstance(self.tolerance, bool) or not (np.isfinite(self.tolerance) and self.tolerance >= 0):
+            raise ConfigError(
+                f"got {self.tolerance!r}",
+                field="accuracy.tolerance",
+                expected="a number >= 0 (0: keep the given grid)",
+            )
+        for name, low in (("max_nodes", 3), ("max_levels", 1)):
+            val = getattr(self, name)
+            if isinstance(val, bool) or not isinstance(val, int) or val < low:
+                raise ConfigError(f"got {val!r}", field=f"accuracy.{name}", expected=f"an integer >= {low}")
+        if not (np.isfinite(self.max_time_s) and self.max_time_s > 0):
+            raise ConfigError(
+                f"got {self.max_time_s!r}", field="accuracy.max_time_s", expected="a duration > 0 s"
+            )
+        if not 0 < self.zigzag_limit < 1:
+            raise ConfigError(
+                f"got {self.zigzag_limit!r}", field="accuracy.zigzag_limit", expected="a number in (0, 1)"
+            )
+
+    @property
+    def refine(self) -> bool:
+        return self.tolerance > 0
+
+
+@dataclass
+class Oscillation:
+    """Node-to-node oscillation of one control (see :func:`zigzag`)."""
+
+    actuator: str
+    ratio: float  # 95th percentile of |u_k − ū_k| / max|u|
+    node: int  # where |u_k − ū_k| is largest
+    t: float  # [s]
+
+
+@dataclass
+class Estimate:
+    """The accuracy of one plan on its grid.
+
+    Attributes:
+        estimated_output_error: per named output, the largest propagated output error
+            over the nodes [m or rad].
+        worst: per named output, ``(node, t)`` of that largest error.
+        contributions: per interval, target node and output component, the signed error
+            its defect adds there (N-1, n_targets, ny) [m or rad]: the propagated error at
+            a target is their sum, which lets the refinement predict cancellations.
+        propagation: ``"open-loop"``, ``"lqr"`` (the open loop is unstable) or
+            ``"accumulated"`` (closed loops: the defects summed).
+        open_loop_rate: the largest growth rate of the frozen-time linearizations [1/s].
+        amplification: the largest spectral radius of the open loop's transition matrix
+            over the horizon (:func:`ffplanner.analysis.linearization.transition_growth`; above
+            100 the open loop counts as unstable: a double integrator grows like 1, the
+            serial reference by 16 over 2 s, the UR5 elastic by 6e2).
+        error: the propagated output error per node and named output (N, n_outputs).
+        oscillations: the controls whose zig-zag ratio exceeds the limit.
+        zigzag: every control's zig-zag ratio.
+    """
+
+    estimated_output_error: dict[str, float]
+    worst: dict[str, tuple[int, float]]
+    contributions: np.ndarray
+    output_slices: list[slice]
+    propagation: str
+    open_loop_rate: float
+    amplification: float
+    error: np.ndarray
+    zigzag: dict[str, float] = field(default_factory=dict)
+    oscillations: list[Oscillation] = field(default_factory=list)
+
+    def ratio(self, tolerance: float) -> float:
+        """The largest estimated output error relative to ``tolerance``."""
+        return max(self.estimated_output_error.values(), default=0.0) / tolerance
+
+    def as_dict(self) -> dict:
+        return {
+            "estimated_output_error": dict(self.estimated_output_error),
+            "worst": {k: {"node": n, "t": t} for k, (n, t) in self.worst.items()},
+            "propagation": self.propagation,
+            "open_loop_rate_per_s": self.open_loop_rate,
+            "open_loop_amplification": self.amplification,
+            "zigzag": dict(self.zigzag),
+            "oscillations": [vars(o) for o in self.oscillations],
+        }
+
+
+# --------------------------------------------------------------------- defects
+class _Dynamics:
+    """The model's true forward dynamics ``qdd = f(q, v, u)`` (ABA, or the constraint
+    dynamics with Baumgarte stabilization for closed loops)."""
+
+    def __init__(self, system: System) -> None:
+        self.system = system
+        self.data = system.model.createData()
+        self.closed = system.nlam > 0
+        # free-flyer and planar joints: their exponential map's Jacobian is not the identity
+        self.multi_dof_group = any(j.nv > 1 for j in system.model.joints[1:])
+
+    def __call__(self, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
+        if self.closed:
+            return constrained_dynamics(self.system, self.data, q, v, u)[0]
+        return forward_dynamics(self.system, self.data, q, v, u)
+
+
+def _interval(f: _Dynamics, q0, v0, u0, u1, h: float, m: int):
+    """RK4 with ``m`` sub-steps over one interval, in local coordinates ``q = q0 ⊕ δ``
+    on Lie groups. Returns the tangent displacement ``δ`` and the end velocity."""
+    model = f.system.model
+    euclid = f.system.is_euclidean
+    nv = f.system.nv
+
+    def rhs(s, d, v):
+        q = q0 + d if euclid else pin.integrate(model, q0, d)
+        u = u0 + s * (u1 - u0)
+        a = f(q, v, u)
+        if not f.multi_dof_group:  # 1-DOF joints: the tangent coordinates integrate v
+            return v, a
+        Jd = pin.dIntegrate(model, q0, d, pin.ARG1)
+        return np.linalg.solve(Jd, v), a
+
+    d = np.zeros(nv)
+    v = np.array(v0, dtype=float)
+    dt = h / m
+    for i in range(m):
+        s0 = i / m
+        k1 = rhs(s0, d, v)
+        k2 = rhs(s0 + 0.5 / m, d + 0.5 * dt * k1[0], v + 0.5 * dt * k1[1])
+        k3 = rhs(s0 + 0.5 / m, d + 0.5 * dt * k2[0], v + 0.5 * dt * k2[1])
+        k4 = rhs(s0 + 1.0 / m, d + dt * k3[0], v + dt * k3[1])
+        d = d + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        v = v + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+    return d, v
+
+
+def defects(system: System, t: np.ndarray, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Per-interval defects ``δ_k = (q̃_{k+1} ⊖ q_{k+1}, ṽ_{k+1} − v_{k+1})`` (N-1, 2 nv)
+    [m or rad, m/s or rad/s]: the true dynamics from the planned state at ``t_k`` under
+    the planned (piecewise linear) controls, against the planned state at ``t_{k+1}``."""
+    f = _Dynamics(system)
+    model = system.model
+    nv = system.nv
+    N = len(t)
+    out = np.empty((N - 1, 2 * nv))
+    m = 2
+    for k in range(N - 1):
+        h = float(t[k + 1] - t[k])
+        planned_d = q[k + 1] - q[k] if system.is_euclidean else pin.difference(model, q[k], q[k + 1])
+        prev = None
+        while True:
+            d, vend = _interval(f, q[k], v[k], u[k], u[k + 1], h, m)
+            cur = np.concatenate([d - planned_d, vend - v[k + 1]])
+            if prev is not None:
+                tol = _SUBSTEP_RTOL * np.abs(cur) + 1e-14 * (
+                    1 + np.abs(np.concatenate([planned_d, v[k + 1]]))
+                )
+                if np.all(np.abs(cur - prev) <= tol):
+                    break
+                if m >= _MAX_SUBSTEPS:
+                    break
+            prev = cur
+            m *= 2
+        out[k] = cur
+        m = max(2, m // 2)  # the next interval starts near this one's need
+    return out
+
+
+# ------------------------------------------------------------------- zig-zag
+def oscillations(
+    t: np.ndarray, u: np.ndarray, names: list[str], limit: float
+) -> tuple[dict[str, float], list[Oscillation]]:
+    """Zig-zag ratio of every control, and those above ``limit``."""
+    if len(t) < 3 or u.shape[1] == 0:
+        return {n: 0.0 for n in names}, []
+    dev, ratio = zigzag(t, u)
+    out = []
+    for i, name in enumerate(names):
+        if ratio[i] > limit and np.abs(u[:, i]).max() > 0:
+            k = int(np.argmax(dev[:, i])) + 1
+            out.append(Oscillation(name, float(ratio[i]), k, float(t[k])))
+    return {n: float(r) for n, r in zip(names, ratio, strict=True)}, out
+
+
+# ------------------------------------------------------------------ estimate
+def _output_jacobians(system: System, q: np.ndarray) -> np.ndarray:
+    return np.array([system.output_jacobian(qk) for qk in q])  # (N, ny, nv)
+
+
+def estimate(
+    system: System, t: np.ndarray, q: np.ndarray, v: np.ndarray, u: np.ndarray, zigzag_limit: float = 0.15
+) -> Estimate:
+    """The accuracy of the plan ``(t, q, v, u)`` of ``system`` (see the module docstring).
+
+    ``t`` (N,) [s]; ``q`` (N, nq); ``v`` (N, nv); ``u`` (N, nu).
+    """
+    nv = system.nv
+    N = len(t)
+    delta = defects(system, t, q, v, u)
+    Jy = _output_jacobians(system, q)
+    if system.nlam:
+        # closed loops: no linearization of the constrained dynamics here; the defects
+        # are summed (Φ = I), which bounds a stable loop's propagation from above
+        Phi = np.broadcast_to(np.eye(2 * nv), (N - 1, 2 * nv, 2 * nv))
+        propagation, rate, amp = "accumulated", float("nan"), float("nan")
+    else:
+        lin = linearize(system, q, v, u, t)
+        Phi, Gamma = discretize(lin)
+        rate, _ = open_loop_growth(lin)
+        amp, _ = product_growth(Phi, t)
+        propagation = "open-loop"
+        if is_unstable(amp):
+            Q, R, Qf = default_weights(system, u)
+            K = tvlqr(Phi, Gamma, Q, R, Qf)
+            Phi = Phi - np.einsum("kij,kjl->kil", Gamma, K[:-1])
+            propagation = "lqr"
+    e = np.zeros((N, 2 * nv))
+    for k in range(N - 1):
+        e[k + 1] = Phi[k] @ e[k] + delta[k]
+    names = system.output_names
+    slices = [system.output_slice(n) for n in names]
+    err_y = np.einsum("kij,kj->ki", Jy, e[:, :nv])  # (N, ny)
+    error = np.stack([np.linalg.norm(err_y[:, sl], axis=1) for sl in slices], axis=1)
+    worst_node = np.argmax(error, axis=0)
+    est = {name: float(error[k, i]) for i, (name, k) in enumerate(zip(names, worst_node, strict=True))}
+    worst = {name: (int(k), float(t[k])) for name, k in zip(names, worst_node, strict=True)}
+    contrib = _contributions(Phi, delta, Jy, N, [int(k) for k in worst_node])
+    zz, osc = oscillations(t, u, list(system.actuated), zigzag_limit)
+    return Estimate(est, worst, contrib, slices, propagation, float(rate), amp, error, zz, osc)
+
+
+def _contributions(
+    Phi: np.ndarray, delta: np.ndarray, Jy: np.ndarray, N: int, worst: list[int]
+) -> np.ndarray:
+    """The signed output error each interval's defect alone adds at a set of target nodes
+    (the worst node of each output, and 32 nodes spread over the horizon), shape
+    (N-1, n_targets, ny) [m or rad]. By the adjoint of the propagation, ``Λ_k = Λ_{k+1}
+    Φ_k`` backward from each target, so a velocity defect is charged with the drift it
+    causes until the target, however fine the grid."""
+    nv = Jy.shape[2]
+    targets = np.unique(np.concatenate([np.linspace(1, N - 1, 32).astype(int), worst]))
+    targets = targets[targets >= 1]
+    ny = Jy.shape[1]
+    lam = np.zeros((len(targets), ny, 2 * nv))
+    out = np.zeros((N - 1, len(targets), ny))
+    for k in range(N - 2, -1, -1):
+        # the targets at node k+1 start their adjoint there: e_{k+1} gets δ_k directly
+        hit = targets == k + 1
+        if hit.any():
+            lam[hit, :, :nv] = Jy[k + 1]
+        out[k] = lam @ delta[k]
+        lam = lam @ Phi[k]
+    return out
+
+
+def report(
+    est: Estimate,
+    t: np.ndarray,
+    tolerance: float,
+    nodes_initial: int,
+    levels: list[Level],
+    reason: str | None,
+    zigzag_limit: float = 0.15,
+) -> AccuracyReport:
+    """The accuracy report of a plan on its grid ``t`` [s] from its estimate."""
+    h = np.diff(t)
+    uniform = bool(np.ptp(h) <= 1e-9 * h.mean())
+    d = est.as_dict()
+    return AccuracyReport(
+        tolerance=float(tolerance),
+        estimated_output_error=d["estimated_output_error"],
+        worst=d["worst"],
+        nodes_initial=int(nodes_initial),
+        nodes=len(t),
+        grid="uniform" if uniform else "non-uniform",
+        levels=list(levels),
+        propagation=est.propagation,
+        open_loop_rate_per_s=est.open_loop_rate,
+        open_loop_amplification=est.amplification,
+        zigzag=d["zigzag"],
+        oscillations=d["oscillations"],
+        reason=reason,
+        error=est.error,
+        min_step_s=float(h.min()),
+        max_step_s=float(h.max()),
+        zigzag_limit=float(zigzag_limit),
+    )
+
+
+__all__ = [
+    "AccuracyOptions",
+    "AccuracyReport",
+    "Estimate",
+    "Level",
+    "Oscillation",
+    "defects",
+    "estimate",
+    "oscillations",
+    "report",
+]

@@ -1,0 +1,514 @@
+"""Linearization of the forward dynamics about a plan, its discretization, and TV-LQR.
+
+The forward dynamics of the replay (:func:`ffplanner.model.dynamics.forward_dynamics`),
+
+    q̇ = v,   v̇ = ABA(q, v, τ),   τ = A u − K (q − q_rest) − D v,
+
+is linearized about the planned nodes ``(q_k, v_k, u_k)`` in the deviation state
+
+    x = (δq, δv),   q = q_plan ⊕ δq,   v = v_plan + δv      (2 nv,),
+
+with ``δq`` in the tangent space at the planned configuration (Pinocchio's
+``integrate``/``difference``; on Euclidean coordinates simply ``q − q_plan``). Then
+``ẋ ≈ A_k x + B_k (u − u_k)`` with
+
+    A_k = [[L_k, I], [∂v̇/∂q, ∂v̇/∂v]],   B_k = [[0], [M⁻¹ A]],
+
+where ``∂v̇/∂q = ABA_q − M⁻¹ K ∂(q ⊖ q_rest)/∂q`` and ``∂v̇/∂v = ABA_v − M⁻¹ D`` come
+from Pinocchio's analytic ``computeABADerivatives`` plus the passive joints' springs
+and dampers, which Pinocchio does not model. ``L_k = ∂(d/dt (q ⊖ q_plan))/∂δq`` is
+zero on Euclidean and one-dimensional joints (revolute, prismatic, continuous) and
+``−ad(v_plan)`` on the multi-dimensional Lie groups (free flyer, planar base); it is
+obtained from central differences of Pinocchio's analytic ``dDifference``.
+
+The linearization is for open chains: a system with loop closures has a constrained
+(DAE) dynamics, which this module refuses with :class:`ClosedChainError`. Runs of
+the absolute-coordinate formulation are handled as the replay handles them, on the
+minimal tree (:func:`ffplanner.analysis.replay.minimal_view`).
+
+Discretization (:func:`discretize`) is per interval ``[t_k, t_{k+1}]`` with its own
+step ``h_k`` (non-uniform grids): the exponential of the augmented matrix of the
+interval's mean ``(A_k + A_{k+1})/2``, ``(B_k + B_{k+1})/2`` (second order in ``h_k``,
+the first Magnus term by the trapezoidal rule), with the control held constant
+(``Γ``) or, in :func:`discretize_linear_hold`, linear between the nodes as the replay
+applies it. :func:`tvlqr` solves the discrete-time time-varying LQR by the backward
+Riccati recursion; :func:`default_weights` picks its weights from the plan's scale.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+import scipy.linalg as sla
+
+from ffplanner.errors import ConfigError
+from ffplanner.model.system import System
+
+#: an open loop counts as unstable when it amplifies a deviation by more than this
+#: factor over the horizon (see :func:`is_unstable`)
+UNSTABLE_GROWTH = 100.0
+
+
+class ClosedChainError(ConfigError):
+    """The linearization (and the LQR replay built on it) is for open-chain systems."""
+
+    def __init__(self, system: System) -> None:
+        super().__init__(
+            f"system '{system.name}' has {len(system.closures)} loop closure(s) "
+            f"({', '.join(c.name for c in system.closures)}): the linearization and the "
+            "LQR replay are for open-chain systems (their state is (q, v) without "
+            "constraints)",
+            file=system.source,
+            field="closures",
+            expected="a system without loop closures",
+        )
+
+
+@dataclass(frozen=True)
+class Linearization:
+    """The continuous-time linearization ``ẋ = A x + B δu`` at the planned nodes.
+
+    Attributes:
+        t: node times (N,) [s], strictly increasing (steps may vary).
+        A: (N, 2 nv, 2 nv) [1/s and 1/s²]: rows ``(δq̇, δv̇)``, columns ``(δq, δv)``.
+        B: (N, 2 nv, nu) [1/kg, rad/(N m s²), ...]: ``∂(δq̇, δv̇)/∂u``.
+    """
+
+    t: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+
+    @property
+    def nx(self) -> int:
+        return int(self.A.shape[1])
+
+    @property
+    def steps(self) -> np.ndarray:
+        """Interval lengths ``h_k = t_{k+1} − t_k`` (N − 1,) [s]."""
+        return np.diff(self.t)
+
+
+def _check_plan(system: System, q, v, u, t) -> tuple[np.ndarray, ...]:
+    q, v, u, t = (np.asarray(a, dtype=float) for a in (q, v, u, t))
+    n = t.shape[0] if t.ndim == 1 else -1
+    for name, arr, width in (("q", q, system.nq), ("v", v, system.nv), ("u", u, system.nu)):
+        if arr.ndim != 2 or arr.shape != (n, width):
+            raise ConfigError(
+                f"got shape {arr.shape}", field=name, expected=f"({n}, {width}): one row per node of t"
+            )
+    if n < 2 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+        raise ConfigError(
+            "the node times are not strictly increasing (or fewer than 2)",
+            field="t",
+            expected="at least 2 strictly increasing times [s]",
+        )
+    for name, arr in (("q", q), ("v", v), ("u", u)):
+        if not np.all(np.isfinite(arr)):
+            raise ConfigError("contains NaN or infinity", field=name, expected="finite values")
+    return q, v, u, t
+
+
+def _group_term(system: System, q: np.ndarray, v: np.ndarray, step: float = 1e-6) -> np.ndarray:
+    """``L = ∂/∂δ [d/dt (q ⊖ q_p)]`` at ``q = q_p``, ``v = v_p`` (nv, nv).
+
+    With ``δ = difference(q_p, q)``, ``δ̇ = D₀(q_p, q) v_p + D₁(q_p, q) v`` (Pinocchio's
+    ``dDifference`` with respect to its two arguments); ``L`` is its derivative along
+    ``q = q_p ⊕ δ`` at ``δ = 0``, block diagonal over the joints and zero on joints with
+    commutative groups (one velocity coordinate), where it is not computed.
+    """
+    model = system.model
+    L = np.zeros((system.nv, system.nv))
+    for jid in range(1, model.njoints):
+        jm = model.joints[jid]
+        if jm.nv < 2 or jm.nq == jm.nv:
+            continue
+        for i in range(jm.idx_v, jm.idx_v + jm.nv):
+            cols = []
+            for sgn in (1.0, -1.0):
+                e = np.zeros(system.nv)
+                e[i] = sgn * step
+                qe = pin.integrate(model, q, e)
+                cols.append(
+                    pin.dDifference(model, q, qe, pin.ARG0) @ v + pin.dDifference(model, q, qe, pin.ARG1) @ v
+                )
+            col = (cols[0] - cols[1]) / (2 * step)
+            sl = slice(jm.idx_v, jm.idx_v + jm.nv)
+            L[sl, i] = col[sl]
+    return L
+
+
+def acceleration_derivatives(
+    system: System, data: pin.Data, q: np.ndarray, v: np.ndarray, u: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Analytic ``(∂v̇/∂q, ∂v̇/∂v, ∂v̇/∂u)`` of the forward dynamics at one state, shapes
+    (nv, nv), (nv, nv), (nv, nu); ``∂/∂q`` in tangent coordinates (``q ⊕ δq``).
+
+    ``data`` is a ``system.model.createData()`` of the caller.
+    """
+    tau = system.A @ u - system.K * system.elastic_displacement(q) - system.D * v
+    dq, dv, minv = pin.computeABADerivatives(system.model, data, q, v, tau)
+    dq, dv, minv = dq.copy(), dv.copy(), minv.copy()
+    # τ depends on (q, v) through the springs and dampers: chain rule through M⁻¹
+    if system.is_euclidean:
+        dq -= minv * system.K[None, :]
+    elif np.any(system.K):
+        dq -= minv @ (system.K[:, None] * pin.dDifference(system.model, system.q_rest, q, pin.ARG1))
+    dv -= minv * system.D[None, :]
+    return dq, dv, minv @ system.A
+
+
+def linearize(system: System, q: np.ndarray, v: np.ndarray, u: np.ndarray, t: np.ndarray) -> Linearization:
+    """Linearize the forward dynamics at every node of a plan.
+
+    Args:
+        system: the open-chain system (no loop closures).
+        q: (N, nq) configurations; v: (N, nv) velocities; u: (N, nu) controls [N, N m];
+        t: (N,) node times [s], strictly increasing.
+
+    Raises:
+        ClosedChainError: the system has loop closures.
+        ConfigError: arrays of the wrong shape, non-finite values, times not increasing.
+    """
+    if system.nlam:
+        raise ClosedChainError(system)
+    q, v, u, t = _check_plan(system, q, v, u, t)
+    nv, nu = system.nv, system.nu
+    n = len(t)
+    data = system.model.createData()
+    A = np.zeros((n, 2 * nv, 2 * nv))
+    B = np.zeros((n, 2 * nv, nu))
+    eye = np.eye(nv)
+    for k in range(n):
+        dq, dv, du = acceleration_derivatives(system, data, q[k], v[k], u[k])
+        if not system.is_euclidean:
+            A[k, :nv, :nv] = _group_term(system, q[k], v[k])
+        A[k, :nv, nv:] = eye
+        A[k, nv:, :nv] = dq
+        A[k, nv:, nv:] = dv
+        B[k, nv:] = du
+    return Linearization(t=t.copy(), A=A, B=B)
+
+
+def state_deviation(
+    system: System, q: np.ndarray, v: np.ndarray, q_plan: np.ndarray, v_plan: np.ndarray
+) -> np.ndarray:
+    """The deviation state ``x = (q ⊖ q_plan, v − v_plan)`` (2 nv,) [rad or m, and per s]."""
+    dq = q - q_plan if system.is_euclidean else pin.difference(system.model, q_plan, q)
+    return np.concatenate([dq, v - v_plan])
+
+
+# ------------------------------------------------------------------ discretization
+def _interval_means(lin: Linearization) -> tuple[np.ndarray, np.ndarray]:
+    return 0.5 * (lin.A[:-1] + lin.A[1:]), 0.5 * (lin.B[:-1] + lin.B[1:])
+
+
+def discretize(lin: Linearization) -> tuple[np.ndarray, np.ndarray]:
+    """Per-interval transition matrices with the control held constant (zero-order hold).
+
+    For each interval ``k`` with its own step ``h_k``: ``x_{k+1} ≈ Φ_k x_k + Γ_k δu_k``,
+    ``[Φ_k Γ_k; 0 I] = expm(h_k [Ā_k B̄_k; 0 0])`` with ``Ā_k, B̄_k`` the means of the
+    linearizations at the interval's two nodes.
+
+    Returns:
+        ``Φ`` (N − 1, 2 nv, 2 nv) [-] and ``Γ`` (N − 1, 2 nv, nu).
+    """
+    Am, Bm = _interval_means(lin)
+    nx, nu = lin.nx, lin.B.shape[2]
+    h = lin.steps[:, None, None]
+    aug = np.zeros((len(Am), nx + nu, nx + nu))
+    aug[:, :nx, :nx] = h * Am
+    aug[:, :nx, nx:] = h * Bm
+    e = sla.expm(aug)  # one batched call: the per-interval loop cost 1.6 ms each
+    return e[:, :nx, :nx].copy(), e[:, :nx, nx:].copy()
+
+
+def discretize_linear_hold(lin: Linearization) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-interval transition with the control linear between the nodes (as the replay
+    applies it): ``x_{k+1} ≈ Φ_k x_k + Γ⁰_k δu_k + Γ¹_k δu_{k+1}``.
+
+    Returns:
+        ``Φ`` (N − 1, 2 nv, 2 nv), ``Γ⁰`` and ``Γ¹`` (N − 1, 2 nv, nu), from the exponential
+        of ``h_k [Ā B̄ 0; 0 0 I/h_k; 0 0 0]`` (the interval's mean linearization).
+    """
+    Am, Bm = _interval_means(lin)
+    nx, nu = lin.nx, lin.B.shape[2]
+    phi = np.empty_like(Am)
+    g0 = np.empty_like(Bm)
+    g1 = np.empty_like(Bm)
+    aug = np.zeros((nx + 2 * nu, nx + 2 * nu))
+    aug[nx : nx + nu, nx + nu :] = np.eye(nu)
+    for k, h in enumerate(lin.steps):
+        aug[:nx, :nx] = h * Am[k]
+        aug[:nx, nx : nx + nu] = h * Bm[k]
+        e = sla.expm(aug)
+        # u(s) = δu_k + (s/h)(δu_{k+1} − δu_k): e[:nx, nx:nx+nu] integrates the constant
+        # part, e[:nx, nx+nu:] the ramp
+        ga, gb = e[:nx, nx : nx + nu], e[:nx, nx + nu :]
+        phi[k], g0[k], g1[k] = e[:nx, :nx], ga - gb, gb
+    return phi, g0, g1
+
+
+# ------------------------------------------------------------------ LQR
+def _stack(w: np.ndarray, n: int, shape: tuple[int, int], name: str) -> np.ndarray:
+    w = np.asarray(w, dtype=float)
+    if w.shape == shape:
+        return np.broadcast_to(w, (n, *shape))
+    if w.shape == (n, *shape):
+        return w
+    raise ConfigError(
+        f"got shape {w.shape}", field=name, expected=f"{shape} or {(n, *shape)} (one per interval)"
+    )
+
+
+def tvlqr(phi: np.ndarray, gamma: np.ndarray, Q: np.ndarray, R: np.ndarray, Qf: np.ndarray) -> np.ndarray:
+    """Discrete-time time-varying LQR by the backward Riccati recursion.
+
+    Minimizes ``Σ_k (x_kᵀ Q x_k + δu_kᵀ R δu_k) + x_Nᵀ Q_f x_N`` subject to
+    ``x_{k+1} = Φ_k x_k + Γ_k δu_k``; the feedback is ``δu_k = −K_k x_k``, i.e.
+    ``u = u_ff − K (x − x_plan)``.
+
+    Args:
+        phi: (N − 1, nx, nx); gamma: (N − 1, nx, nu) (from :func:`discretize`).
+        Q: (nx, nx) or (N − 1, nx, nx) state weights; R: (nu, nu) or (N − 1, nu, nu),
+            positive definite; Qf: (nx, nx) terminal weight.
+
+    Returns:
+        ``K`` (N, nu, nx): one gain per node; the last node, which starts no interval,
+        repeats the gain of the last interval.
+
+    Raises:
+        ConfigError: shapes that do not fit, or an ``R`` that is not positive definite.
+    """
+    phi, gamma = np.asarray(phi, dtype=float), np.asarray(gamma, dtype=float)
+    if (
+        phi.ndim != 3
+        or gamma.ndim != 3
+        or phi.shape[0] != gamma.shape[0]
+        or phi.shape[1] != phi.shape[2]
+        or gamma.shape[1] != phi.shape[1]
+    ):
+        raise ConfigError(
+            f"got Phi {phi.shape}, Gamma {gamma.shape}",
+            field="Phi, Gamma",
+            expected="(N-1, nx, nx) and (N-1, nx, nu)",
+        )
+    m, nx, nu = gamma.shape
+    Qs = _stack(Q, m, (nx, nx), "Q")
+    Rs = _stack(R, m, (nu, nu), "R")
+    P = np.asarray(Qf, dtype=float)
+    if P.shape != (nx, nx):
+        raise ConfigError(f"got shape {P.shape}", field="Qf", expected=f"({nx}, {nx})")
+    K = np.empty((m + 1, nu, nx))
+    for k in range(m - 1, -1, -1):
+        G, F = gamma[k], phi[k]
+        S = Rs[k] + G.T @ P @ G
+        try:
+            cho = sla.cho_factor(0.5 * (S + S.T))
+        except np.linalg.LinAlgError:
+            raise ConfigError(
+                f"R + Gamma^T P Gamma is not positive definite at interval {k}",
+                field="R",
+                expected="a positive definite control weight",
+            ) from None
+        K[k] = sla.cho_solve(cho, G.T @ P @ F)
+        P = Qs[k] + F.T @ P @ (F - G @ K[k])
+        P = 0.5 * (P + P.T)
+    K[m] = K[m - 1]
+    return K
+
+
+@dataclass(frozen=True)
+class LQRWeights:
+    """Bryson-type weights of the LQR replay: a deviation of ``position`` in any
+    coordinate, or of ``velocity`` in any velocity, costs as much as a control of the
+    plan's full scale.
+
+    The defaults make a gentle feedback: it removes the exponential growth of an
+    unstable open loop but does not track the plan tightly, so that the deviation
+    left measures the feed-forward (docs/verification.md compares them with stiffer
+    weights and with the PD of the replay).
+
+    Attributes:
+        position: coordinate deviation scale [rad or m] (``Q = 1/position²``).
+        velocity: velocity deviation scale [rad/s or m/s] (``Q = 1/velocity²``).
+        control_floor: fraction of the largest ``max |u_ff|`` below which an actuator's
+            scale is not taken (an actuator that the plan leaves idle still gets a
+            finite weight).
+        terminal: ``Q_f = terminal · Q``.
+    """
+
+    position: float = 1.0
+    velocity: float = 10.0
+    control_floor: float = 1e-2
+    terminal: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("position", "velocity", "control_floor", "terminal"):
+            val = getattr(self, name)
+            if (
+                isinstance(val, bool)
+                or not isinstance(val, (int, float))
+                or not (np.isfinite(val) and val > 0)
+            ):
+                raise ConfigError(f"got {val!r}", field=name, expected="a number > 0")
+
+
+def default_weights(
+    system: System, u: np.ndarray, weights: LQRWeights | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(Q, R, Qf)`` from the plan's scale: ``Q = diag(1/position², 1/velocity²)`` over the
+    (nv coordinates, nv velocities), ``R = diag(1/u_scale²)`` with ``u_scale`` per actuator
+    the plan's ``max |u_ff|`` (at least ``control_floor`` times the largest), and
+    ``Q_f = terminal · Q``: a full-scale control is worth a deviation of ``position``.
+
+    Args:
+        u: (N, nu) planned controls [N or N m].
+    """
+    w = weights or LQRWeights()
+    u = np.asarray(u, dtype=float)
+    if u.ndim != 2 or u.shape[1] != system.nu:
+        raise ConfigError(f"got shape {u.shape}", field="u", expected=f"(N, {system.nu})")
+    scale = np.abs(u).max(axis=0) if len(u) else np.zeros(system.nu)
+    top = float(scale.max()) if scale.size else 0.0
+    scale = np.maximum(scale, max(w.control_floor * top, 1e-9))
+    nv = system.nv
+    Q = np.diag(np.concatenate([np.full(nv, w.position**-2), np.full(nv, w.velocity**-2)]))
+    return Q, np.diag(scale**-2), w.terminal * Q
+
+
+def tracking_gains(
+    lin: Linearization, system: System, u: np.ndarray, weights: LQRWeights | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """TV-LQR gains about a plan with :func:`default_weights`, and the closed loop's
+    transition matrices.
+
+    Returns:
+        ``K`` (N, nu, 2 nv) of :func:`tvlqr` (``u = u_ff − K x``; the replay interpolates
+        it linearly between the nodes, as it does ``u_ff``), and ``Φ_k − Γ_k K_k``
+        (N − 1, 2 nv, 2 nv), the discrete closed loop.
+    """
+    phi, gam = discretize(lin)
+    Q, R, Qf = default_weights(system, u, weights)
+    K = tvlqr(phi, gam, Q, R, Qf)
+    return K, phi - gam @ K[:-1]
+
+
+# ------------------------------------------------------------------ stability
+def open_loop_growth(lin: Linearization) -> tuple[float, float]:
+    """The fastest growth of the frozen-time linearizations: the largest real part of
+    the eigenvalues of ``A_k`` over the nodes [1/s], and its node time [s].
+
+    On a moving machine this is only indicative (velocity-dependent terms give frozen
+    eigenvalues that the time variation undoes); :func:`transition_growth` measures
+    what the flow does.
+    """
+    rates = np.array([np.linalg.eigvals(a).real.max() for a in lin.A])
+    k = int(np.argmax(rates))
+    return float(rates[k]), float(lin.t[k])
+
+
+def transition_growth(lin: Linearization) -> tuple[float, float]:
+    """How much the linearized open loop amplifies a deviation from the start: the
+    largest spectral radius of the transition matrices ``Φ(t_k, t_0) = Φ_{k−1} ⋯ Φ_0``
+    over the nodes, and the node time [s] where it is reached.
+
+    The spectral radius does not depend on the units of the state (it is invariant under
+    scaling), and it stays 1 on the double integrators of unsprung actuated joints and
+    on undamped oscillators, whose transition matrices grow only polynomially or not
+    at all; an exponential instability ``e^{λ t}`` shows as the factor ``e^{λ (t − t_0)}``.
+
+    Returns:
+        ``(factor [-], t [s])``; the mean rate is ``log(factor) / (t − t_0)`` [1/s].
+    """
+    return product_growth(discretize(lin)[0], lin.t)
+
+
+def product_growth(phi: np.ndarray, t: np.ndarray) -> tuple[float, float]:
+    """:func:`transition_growth` of given per-interval transition matrices ``phi``
+    (N-1, nx, nx) on the node times ``t`` [s]: ``(factor [-], t [s])``."""
+    # the product is kept normalized with its log-scale aside, so that a fast
+    # instability over a long horizon does not overflow
+    P = np.eye(phi.shape[1])
+    log_scale, best, t_best = 0.0, 0.0, float(t[0])
+    for k, f in enumerate(phi):
+        P = f @ P
+        norm = float(np.linalg.norm(P))
+        if not (np.isfinite(norm) and norm > 0):
+            raise ConfigError(
+                f"the transition matrix is not finite at t = {t[k + 1]:.4f} s",
+                field="Phi",
+                expected="a finite linearization",
+            )
+        P /= norm
+        log_scale += np.log(norm)
+        log_rho = log_scale + np.log(max(float(np.abs(np.linalg.eigvals(P)).max()), 1e-300))
+        if log_rho > best:
+            best, t_best = log_rho, float(t[k + 1])
+    return float(np.exp(min(best, 700.0))), t_best
+
+
+def closed_loop_growth(closed: np.ndarray, t: np.ndarray) -> tuple[float, float]:
+    """:func:`transition_growth` of given discrete transition matrices ``closed``
+    (N − 1, nx, nx), e.g. the LQR closed loop of :func:`tracking_gains`, on nodes ``t``."""
+    return product_growth(np.asarray(closed, dtype=float), np.asarray(t, dtype=float))
+
+
+def is_unstable(factor: float, threshold: float = UNSTABLE_GROWTH) -> bool:
+    """Whether a growth factor of :func:`transition_growth` makes an open-loop replay
+    measure the instability rather than the feed-forward: more than ``threshold``
+    (default 100: two orders of magnitude, ``log(100) ≈ 4.6`` e-folds over the horizon,
+    i.e. a mean rate above ``4.6 / T``)."""
+    if not threshold > 1:
+        raise ConfigError(f"got {threshold!r}", field="threshold", expected="a factor > 1")
+    return bool(factor > threshold)
+
+
+@dataclass(frozen=True)
+class OpenLoopReport:
+    """The open-loop stability of a plan (:func:`open_loop_report`).
+
+    Attributes:
+        unstable: the growth factor exceeds the threshold.
+        growth_factor: :func:`transition_growth`'s factor [-], reached at ``t_s`` [s].
+        rate_per_s: its mean rate ``log(growth_factor) / (t_s − t_0)`` [1/s] (0 if no growth).
+        peak_rate_per_s, t_peak_s: :func:`open_loop_growth` (frozen-time eigenvalues).
+        threshold: the growth factor above which the open loop counts as unstable.
+    """
+
+    unstable: bool
+    growth_factor: float
+    rate_per_s: float
+    t_s: float
+    peak_rate_per_s: float
+    t_peak_s: float
+    threshold: float = UNSTABLE_GROWTH
+
+    def as_dict(self) -> dict[str, float | bool]:
+        return {
+            "unstable": self.unstable,
+            "rate_per_s": self.rate_per_s,
+            "t_s": self.t_s,
+            "growth_factor": self.growth_factor,
+            "threshold": self.threshold,
+            "peak_rate_per_s": self.peak_rate_per_s,
+            "t_peak_s": self.t_peak_s,
+        }
+
+
+def open_loop_report(lin: Linearization, threshold: float = UNSTABLE_GROWTH) -> OpenLoopReport:
+    """Growth factor, mean and peak rates, and the verdict, of a linearized plan."""
+    factor, t_f = transition_growth(lin)
+    peak, t_peak = open_loop_growth(lin)
+    span = t_f - float(lin.t[0])
+    rate = float(np.log(factor) / span) if span > 0 and factor > 1 else 0.0
+    return OpenLoopReport(
+        unstable=is_unstable(factor, threshold),
+        growth_factor=factor,
+        rate_per_s=rate,
+        t_s=t_f,
+        peak_rate_per_s=peak,
+        t_peak_s=t_peak,
+        threshold=threshold,
+    )

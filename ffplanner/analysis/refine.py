@@ -1,0 +1,175 @@
+"""Grid refinement: where to put nodes so that the estimated output error meets the
+tolerance, and how to start the finer solve from the coarser plan.
+
+The defect of an interval of a second-order scheme scales like ``h_k³``; splitting
+interval ``k`` into ``m_k`` equal parts leaves ``m_k`` defects of ``1/m_k³`` of it, so
+its signed contribution to the output error at a target node
+(:func:`ffplanner.analysis.accuracy.estimate`) scales by ``1/m_k²``. The contributions add up to
+the propagated error, cancellations included, which gives a prediction of the error of
+any split (:func:`predicted_error`); :func:`refined_grid` picks the split with the
+fewest nodes whose prediction meets the tolerance. Where the contributions do not
+interfere, ``m_k ∝ c_k^(1/3)`` is optimal (a Lagrange multiplier argument) and
+refinement concentrates where the defects are large, which is where the fast zero
+dynamics is excited (the start and the end of the motion). Adjacent steps change by at
+most 20 %, so the generalized-α formulae with their own ``h_k`` stay second order
+(docs/accuracy.md).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+# an optimizing pass may lengthen a step by at most this factor's inverse
+MIN_SPLIT = 0.25
+# each level splits an interval into at most this many parts: the indicator is an
+# asymptotic model, so a level never trusts it by more than this factor
+MAX_SPLIT = 4
+# the largest ratio of adjacent steps the refined grid allows (an isolated coarse
+# interval between fine ones has a defect several times that of a smooth grading)
+MAX_STEP_RATIO = 1.2
+# refine for this fraction of the tolerance, so the next level lands below it
+SAFETY = 0.8
+
+
+def predicted_error(contributions: np.ndarray, slices: list[slice], m: np.ndarray) -> float:
+    """The largest output error at the targets when interval ``k`` is split into ``m_k``
+    parts: each signed contribution scales by ``1/m_k²`` (second order), and they add."""
+    E = np.tensordot(1.0 / np.asarray(m, dtype=float) ** 2, contributions, axes=(0, 0))
+    return max(float(np.linalg.norm(E[:, sl], axis=1).max()) for sl in slices)
+
+
+def refined_grid(
+    t: np.ndarray,
+    contributions: np.ndarray,
+    slices: list[slice],
+    tolerance: float,
+    uniform: bool = False,
+    coarsen: float | None = None,
+) -> np.ndarray:
+    """Node times [s] of the refined grid.
+
+    The split factors ``m_k`` come from a family between uniform (``m_k = λ``) and
+    concentrated on the large contributions (``m_k = λ (c_k / c̄)^(1/3)``, the optimum
+    when they do not interfere); for each member the smallest ``λ`` whose predicted
+    error (:func:`predicted_error`, cancellations included) is under ``SAFETY ·
+    tolerance``, and of those the one with the fewest nodes. Uniform refinement is in
+    the family, so the choice is never predicted worse than it.
+
+    Args:
+        t: the current node times (N,) [s].
+        contributions: signed per-interval contributions at the target nodes
+            (N-1, n_targets, ny) [output unit] (:class:`ffplanner.analysis.accuracy.Estimate`).
+        slices: the components of each named output.
+        tolerance: the target [output unit].
+        uniform: only the uniform member (every step divided alike; for comparison).
+        coarsen: steps may also grow, by up to ``1/coarsen`` (e.g. ``MIN_SPLIT``): the
+            grid that meets the tolerance with the fewest nodes, from a plan that
+            already meets it.
+    """
+    h = np.diff(t)
+    n_int = len(h)
+    c = (
+        np.max([np.linalg.norm(contributions[:, :, sl], axis=2).max(axis=1) for sl in slices], axis=0)
+        if contributions.size
+        else np.zeros(n_int)
+    )
+    shape = np.cbrt(c / c.mean()) if c.size and c.mean() > 0 else np.ones(n_int)
+    target = SAFETY * tolerance
+    low = coarsen if coarsen is not None else 1.0
+    best: tuple[tuple[bool, float], np.ndarray] | None = None
+    for alpha in (0.0,) if uniform else (0.0, 0.25, 0.5, 0.75, 1.0):
+        w = (1 - alpha) + alpha * shape
+
+        def split(lam, w=w):
+            return np.clip(lam * w, low, MAX_SPLIT)
+
+        lo, hi = 0.0, MAX_SPLIT / max(float(w.min()), 1e-3)
+        if predicted_error(contributions, slices, split(hi)) > target:
+            lam = hi  # capped: the most this level can do
+        else:
+            for _ in range(40):
+                mid = 0.5 * (lo + hi)
+                if predicted_error(contributions, slices, split(mid)) > target:
+                    lo = mid
+                else:
+                    hi = mid
+            lam = hi
+        m = split(lam)
+        pred = predicted_error(contributions, slices, m)
+        grid = grid_from_steps(t, h / m)
+        key = (pred > target, float(len(grid)) if pred <= target else pred)
+        if best is None or key < best[0]:
+            best = (key, grid)
+    assert best is not None  # the family is never empty
+    return best[1]
+
+
+def grid_from_steps(t: np.ndarray, wanted: np.ndarray) -> np.ndarray:
+    """Node times [s] whose steps are at most ``wanted`` (one per interval of ``t``) and
+    change smoothly: adjacent steps differ by at most the factor MAX_STEP_RATIO, so the
+    generalized-α formulae with their own ``h_k`` stay second order. The step function is
+    limited on a fine auxiliary grid (``|dh/dt| < ln MAX_STEP_RATIO``) and the nodes are
+    placed by its density ``1/h``."""
+    T0, T1 = float(t[0]), float(t[-1])
+    n_aux = int(min(400_000, max(2000, 8 * (T1 - T0) / float(wanted.min()))))
+    tau = np.linspace(T0, T1, n_aux)
+    k = np.clip(np.searchsorted(t, tau, side="right") - 1, 0, len(wanted) - 1)
+    hs = wanted[k].astype(float)
+    # slope s gives adjacent ratios up to exp(s) (the node placement): keep exp(s) <= ratio
+    lip = np.log(MAX_STEP_RATIO) * 0.98 * (tau[1] - tau[0])
+    # h(τ_i) <= min_j h(τ_j) + lip |i - j|: the step grows only so fast, either way
+    ramp = lip * np.arange(n_aux)
+    hs = np.minimum.accumulate(hs - ramp) + ramp
+    hs = (np.minimum.accumulate((hs + ramp)[::-1]) - ramp[::-1])[::-1]
+    dens = 1.0 / hs
+    cum = np.concatenate([[0.0], np.cumsum(0.5 * (dens[1:] + dens[:-1]) * np.diff(tau))])
+    n = max(int(np.ceil(cum[-1] - 1e-6)), 2)
+    new = np.interp(np.linspace(0.0, cum[-1], n + 1), cum, tau)
+    new[0], new[-1] = T0, T1
+    return new
+
+
+def zigzag(t: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Node-to-node oscillation of each control: ``|u_k − ū_k|`` (N-2, nu) with ``ū_k``
+    the linear interpolant of ``u_{k−1}, u_{k+1}`` at ``t_k`` (non-uniform grids), and
+    its 95th percentile over the inner nodes relative to ``max |u|`` (nu,)."""
+    hl = (t[1:-1] - t[:-2])[:, None]
+    hr = (t[2:] - t[1:-1])[:, None]
+    ubar = (hr * u[:-2] + hl * u[2:]) / (hl + hr)
+    dev = np.abs(u[1:-1] - ubar)
+    scale = np.maximum(np.abs(u).max(axis=0), 1e-300)
+    return dev, np.percentile(dev, 95, axis=0) / scale
+
+
+def interpolate_plan(
+    model: pin.Model, euclidean: bool, t_old: np.ndarray, arrays: dict[str, np.ndarray], t_new: np.ndarray
+) -> dict[str, np.ndarray]:
+    """The per-node arrays of a plan at new node times: ``q``, ``v`` by cubic Hermite
+    (``v`` with ``qdd`` as slopes; ``q`` on Lie groups by Pinocchio's ``interpolate``), the
+    rest (``qdd, a, lam, u, nu``) linearly. A warm start for the finer grid."""
+    k = np.clip(np.searchsorted(t_old, t_new, side="right") - 1, 0, len(t_old) - 2)
+    h = (t_old[k + 1] - t_old[k])[:, None]
+    s = (t_new[:, None] - t_old[k][:, None]) / h
+    out = {}
+    for name in ("qdd", "a", "lam", "u", "nu"):
+        arr = arrays[name]
+        out[name] = (1 - s) * arr[k] + s * arr[k + 1]
+    q, v, qdd = arrays["q"], arrays["v"], arrays["qdd"]
+    out["v"] = hermite(v[k], v[k + 1], qdd[k], qdd[k + 1], s, h)
+    if euclidean:
+        out["q"] = hermite(q[k], q[k + 1], v[k], v[k + 1], s, h)
+    else:
+        out["q"] = np.array(
+            [pin.interpolate(model, q[i], q[i + 1], float(si)) for i, si in zip(k, s[:, 0], strict=True)]
+        )
+    return out
+
+
+def hermite(p0, p1, m0, m1, s, h):
+    """Cubic Hermite interpolation between ``p0`` and ``p1`` with slopes ``m0``, ``m1`` on an
+    interval of length ``h``, at the fractions ``s`` in [0, 1]."""
+    s2, s3 = s * s, s * s * s
+    return (
+        (2 * s3 - 3 * s2 + 1) * p0 + (s3 - 2 * s2 + s) * h * m0 + (-2 * s3 + 3 * s2) * p1 + (s3 - s2) * h * m1
+    )

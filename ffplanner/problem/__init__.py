@@ -1,0 +1,3 @@
+"""The optimal-control problem: the task file, output paths, objective terms, limits and sweep
+parameters.
+"""

@@ -1,0 +1,1 @@
+"""Results and run folders: saving, loading, checking and exporting plans."""

@@ -1,0 +1,1 @@
+"""The SQP and its QP backends."""

@@ -1,0 +1,398 @@
+"""Equality-only QPs by a null-space method on a basis of the equality Jacobian.
+
+``min ½ dᵀ H d + gᵀ d  s.t.  A d = b`` (ProxSuite's sign convention for the multipliers:
+``H d + g + Aᵀ y = 0``).
+
+Why: the servo constraints, the dynamics and the generalized-α recursion leave only
+``r = n − m`` free directions (8 on the serial case at every N), so ``A`` is almost
+square. Splitting the unknowns into ``m`` basic and ``r`` free ones,
+
+1. ``A_B`` (the basic columns, rows and columns ordered node by node) is banded with
+   about half the band of the KKT matrix and half its size: its LU costs about a
+   quarter of the KKT LU (0.56 ms against 2.2 ms on the serial case at N = 100);
+2. ``d = d_p + Z w`` with ``A_B d_p,B = b``, ``Z = [−A_B⁻¹ A_F; I]`` (``r + 1``
+   right-hand sides of the same LU), and the reduced ``(Zᵀ H Z) w = −Zᵀ (g + H d_p)``,
+   an ``r × r`` system;
+3. ``A_Bᵀ y = −(H d + g)_B`` (the transposed LU) gives the multipliers.
+
+Which ``r`` unknowns are free decides how well ``A_B`` is conditioned: the problem is
+non-minimum-phase, and freeing the wrong ones (say, all at the first node) makes ``A_B``
+an unstable forward simulation, exponentially ill-conditioned. The robust pick is
+global: a QP is solved by the KKT LU (:class:`ffplanner.solvers.qp.KKTQP`), whose factorization
+also projects ``r + 2`` random vectors onto ``null(A)``; a column-pivoted QR of that
+basis picks the ``r`` unknowns along which the null space is best resolved.
+Every solve checks its residuals and falls back to the KKT LU (and picks the free
+unknowns again) when they are not at rounding level. Problems with many DOF per node
+(a half-band of ``A`` over 48) or many free directions stay with the KKT LU throughout.
+
+The first pick is cheap: a band LU with partial pivoting of ``Aᵀ`` (unknowns in node
+order) takes as basic the unknowns it pivots on. On the serial case it frees the same
+nodes as the null-space pick and gives ``A_B`` the same condition number (1.2e9, measured).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+
+from ffplanner.solvers.qp import BAND_MAX, KKTQP, QPSolution, canonical_csc
+
+_log = logging.getLogger(__name__)
+
+
+class BasisQP:
+    """Null-space QP solver for equality-only QPs with few free directions.
+
+    Args:
+        var_node: node index of each variable (n,); row_node: node of each equality row (m,).
+        max_free: largest ``r = n − m`` handled by the reduction; more free directions
+            (a dense ``r × r`` reduced Hessian) go to the KKT LU.
+        residual_tol: relative KKT residual above which a solve is redone by the KKT LU.
+        seed: seed of the random vectors that span the null space.
+
+    Attributes:
+        free: indices of the free unknowns (``None`` until picked).
+        kkt_solves, basis_solves: how many QPs each path solved (diagnostics).
+    """
+
+    def __init__(
+        self,
+        var_node: np.ndarray,
+        row_node: np.ndarray,
+        max_free: int = 64,
+        residual_tol: float = 1e-10,
+        seed: int = 0,
+    ) -> None:
+        self.kkt = KKTQP(var_node, row_node)
+        self.var_node = np.asarray(var_node)
+        self.row_node = np.asarray(row_node)
+        self.n, self.m = len(var_node), len(row_node)
+        self.r = self.n - self.m
+        self.usable = 0 <= self.r <= max_free
+        self.residual_tol = residual_tol
+        self.rng = np.random.default_rng(seed)
+        self.free: np.ndarray | None = None
+        self._sig: tuple | None = None
+        self._last: tuple | None = None  # (A values, Z, transposed solve) of the last basis solve
+        # the band order of the rows (by node) and each row's place in it
+        self.rows = np.argsort(self.row_node, kind="stable")
+        self._row_pos = np.empty(self.m, dtype=np.int64)
+        self._row_pos[self.rows] = np.arange(self.m)
+        self.kkt_solves = 0
+        self.basis_solves = 0
+        self._bad_picks = 0
+        self._lu_tried = False
+
+    # ----------------------------------------------------------------- solve
+    def solve(
+        self,
+        H,
+        g,
+        A,
+        b,
+        C=None,
+        lo=None,
+        up=None,
+        eps_abs=None,
+        inertia_correction: bool = False,
+        inertia_tol: float = 0.0,
+    ) -> QPSolution:
+        """Solve the equality QP (``C``, ``lo``, ``up``, ``eps_abs`` are ignored: no bounds
+        here, and the solve is direct). Returns the step ``d`` (n,) and ``y`` (m,).
+
+        With ``inertia_correction`` the basis path makes the reduced Hessian positive
+        definite: if ``Zᵀ H Z`` has a generalized eigenvalue ``μ ≤ 0`` against ``Zᵀ Z``
+        (the reduced image of ``I``), the QP is solved with ``H + δ I``, ``δ = 2 |μ_min|``
+        (the negative curvature mirrored), and ``δ`` is reported in
+        :attr:`QPSolution.regularization`; curvatures above ``−inertia_tol`` times the
+        largest one count as flat, not negative. The KKT path cannot tell the inertia
+        (``curvature_checked`` stays ``False``)."""
+        t0 = time.perf_counter()
+        H = canonical_csc(H)
+        A = canonical_csc(A)
+        if self.usable and not self._lu_tried:
+            # first QP: the cheap pick (partial pivoting on Aᵀ), checked by the solve itself
+            self._lu_tried = True
+            free = self._free_by_lu(A)
+            if free is not None:
+                self._build_basis(A, free)
+        if self.usable and self.free is not None and self._same_pattern(A):
+            sol = self._solve_basis(H, g, A, b, inertia_correction, inertia_tol)
+            if sol is not None:
+                self.basis_solves += 1
+                sol.time_s = time.perf_counter() - t0
+                return sol
+            self.free = None  # the basis went bad: solve by KKT and pick again
+            self._bad_picks += 1
+        sol = self.kkt.solve(H, g, A, b)
+        self.kkt_solves += 1
+        if self.usable and sol.status == "solved":
+            free = self._free_by_null_space(A)
+            if free is not None:
+                self._build_basis(A, free)
+            if self._bad_picks >= 3:  # no basis holds: this problem stays with the KKT LU
+                self.usable = False
+        sol.time_s = time.perf_counter() - t0
+        return sol
+
+    # ------------------------------------------------------------ the basis
+    def _free_by_lu(self, A: sp.csc_matrix) -> np.ndarray | None:
+        """Free unknowns by a band LU with partial pivoting of ``Aᵀ`` (unknowns in node
+        order): the ``r`` rows it never takes as pivots. Cheap (one LU of the size of
+        ``A_B``) but greedy; a bad choice is caught by the residual check of the solve."""
+        n, m = self.n, self.m
+        cols = np.argsort(self.var_node, kind="stable")
+        col_pos = np.empty(n, dtype=np.int64)
+        col_pos[cols] = np.arange(n)
+        # Aᵀ[i, j] = A[j, i]: its row is the unknown, its column the equality row
+        ti = col_pos[np.repeat(np.arange(n), np.diff(A.indptr))]
+        tj = self._row_pos[A.indices]
+        kl = int(max((ti - tj).max(initial=0), 0))
+        ku = int(max((tj - ti).max(initial=0), 0))
+        if max(kl, ku) > BAND_MAX:
+            # many DOF per node: A_B would be as wide, and its LU (LAPACK or SuperLU) no
+            # faster than the KKT LU by SuperLU (measured on the flexible link, n = 16)
+            _log.debug("Aᵀ band kl=%d ku=%d: the KKT LU solves these QPs", kl, ku)
+            self.usable = False
+            return None
+        if self.r == 0:
+            return np.zeros(0, dtype=np.int64)
+        ldab = 2 * kl + ku + 1
+        ab = np.zeros((ldab, m), order="F")
+        ab.ravel(order="F")[tj * ldab + (kl + ku + ti - tj)] = A.data
+        _, piv, info = sla.lapack.dgbtrf(ab, kl, ku, m=n, overwrite_ab=True)
+        if info != 0:
+            return None
+        order = list(range(n))
+        for i, p in enumerate(piv[:m].tolist()):  # the row interchanges, in turn (0-based)
+            order[i], order[p] = order[p], order[i]
+        return np.sort(cols[np.array(order[m:], dtype=np.int64)])
+
+    def _free_by_null_space(self, A: sp.csc_matrix) -> np.ndarray | None:
+        """Free unknowns from a null-space basis projected by the last KKT factorization:
+        the ``r`` unknowns along which ``null(A)`` is best resolved (pivoted QR)."""
+        n, m, r = self.n, self.m, self.r
+        if r == 0:
+            return np.zeros(0, dtype=np.int64)
+        E = np.zeros((n + m, r + 2))
+        E[:n] = self.rng.standard_normal((n, r + 2))
+        P = self.kkt.apply_inverse(E)[:n]  # K⁻¹ [e; 0] lies in null(A)
+        U, S, _ = np.linalg.svd(P, full_matrices=False)
+        # the columns are scaled by the inverse reduced curvatures (up to 1e15 apart):
+        # judge the basis by A U = 0, which is scale-free, not by the singular values
+        Ur = U[:, :r]
+        a_norm = float(np.max(np.abs(A.data), initial=1.0))
+        off = float(np.max(np.abs(A @ Ur), initial=0.0))
+        if not (S[r - 1] > 0 and off <= 1e-9 * a_norm):
+            self._bad_picks += 1
+            _log.debug("null space not resolved (|A Z| = %.2e): staying with the KKT LU", off)
+            return None
+        return np.sort(_pivot_rows(Ur))
+
+    def _build_basis(self, A: sp.csc_matrix, free: np.ndarray) -> None:
+        """Band structure of ``A_B`` and the scatter maps for ``free``."""
+        n, m = self.n, self.m
+        basic = np.setdiff1d(np.arange(n), free)
+        cols = basic[np.argsort(self.var_node[basic], kind="stable")]  # band order of A_B's columns
+        col_pos = np.full(n, -1, dtype=np.int64)
+        col_pos[cols] = np.arange(m)
+        col_of = np.repeat(np.arange(n), np.diff(A.indptr))
+        i = self._row_pos[A.indices]
+        j = col_pos[col_of]
+        in_b = j >= 0
+        diff = i[in_b] - j[in_b]
+        kl = int(max(diff.max(initial=0), 0))
+        ku = int(max(-diff.min(initial=0), 0))
+        self.kl, self.ku = kl, ku
+        self.sel_b = np.flatnonzero(in_b)
+        if max(kl, ku) > BAND_MAX:
+            _log.debug("basis band kl=%d ku=%d: the KKT LU solves these QPs", kl, ku)
+            self.usable = False
+            return
+        self.ldab = 2 * kl + ku + 1
+        self.pos_b = j[in_b] * self.ldab + (kl + ku + diff)
+        self.ab = np.zeros((self.ldab, m), order="F")
+        free_pos = np.full(n, -1, dtype=np.int64)
+        free_pos[free] = np.arange(len(free))
+        fp = free_pos[col_of]
+        self.sel_f = np.flatnonzero(fp >= 0)
+        self.pos_f = i[self.sel_f] * max(len(free), 1) + fp[self.sel_f]
+        self.cols, self.free = cols, free
+        self._sig = (A.indptr.copy(), A.indices.copy())
+        _log.debug("basis QP: %d free unknowns, A_B band kl=%d ku=%d", len(free), kl, ku)
+
+    def _factor(self, values: np.ndarray):
+        """Band LU of ``A_B`` from its values; ``(solve, solve_transposed)`` or ``None``."""
+        ab = self.ab
+        ab.fill(0.0)
+        ab.ravel(order="F")[self.pos_b] = values
+        lub, piv, info = sla.lapack.dgbtrf(ab, self.kl, self.ku, overwrite_ab=True)
+        if info != 0:
+            _log.debug("basis LU singular (info %d)", info)
+            return None
+        kl, ku = self.kl, self.ku
+        return (
+            lambda v: sla.lapack.dgbtrs(lub, kl, ku, v, piv)[0],
+            lambda v: sla.lapack.dgbtrs(lub, kl, ku, v, piv, trans=1)[0],
+        )
+
+    def _same_pattern(self, A: sp.csc_matrix) -> bool:
+        if self._sig is None:
+            return False
+        ap, ai = self._sig
+        return np.array_equal(ap, A.indptr) and np.array_equal(ai, A.indices)
+
+    def _solve_basis(
+        self, H, g, A, b, inertia_correction: bool = False, inertia_tol: float = 0.0
+    ) -> QPSolution | None:
+        """The null-space solve; ``None`` when the LU fails or the residuals are too large."""
+        assert self.free is not None  # picked by the caller before any basis solve
+        n, m, r = self.n, self.m, len(self.free)
+        factor = self._factor(A.data[self.sel_b])
+        if factor is None:
+            return None
+        solve_b, solve_bt = factor
+        rows, cols, free = self.rows, self.cols, self.free
+        # d = d_p + Z w;  Z = [−A_B⁻¹ A_F; I], d_p = [A_B⁻¹ b; 0]: r + 1 right-hand sides
+        rhs = np.zeros((m, r + 1), order="F")
+        rhs[:, 0] = b[rows]
+        AF = np.zeros((m, max(r, 1)))  # free columns, rows in band order
+        AF.ravel()[self.pos_f] = A.data[self.sel_f]
+        rhs[:, 1:] = AF[:, :r]
+        X = solve_b(rhs)
+        Z = np.zeros((n, r))
+        Z[cols] = -X[:, 1:]
+        Z[free, np.arange(r)] = 1.0
+        Hr = Z.T @ (H @ Z)
+        Hr = 0.5 * (Hr + Hr.T)
+        delta = _inertia_shift(Hr, Z, inertia_tol) if inertia_correction else 0.0
+        if delta:
+            Hr = Hr + delta * (Z.T @ Z)
+            H = (H + delta * sp.identity(n, format="csc")).tocsc()
+
+        def particular(bv: np.ndarray, xb: np.ndarray | None = None) -> np.ndarray:
+            dp = np.zeros(n)
+            dp[cols] = solve_b(bv[rows]) if xb is None else xb
+            return dp
+
+        def apply(gv: np.ndarray, dp: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+            w = _solve_reduced(Hr, -(Z.T @ (gv + H @ dp)), Z)
+            if w is None:
+                return None
+            d = dp + Z @ w
+            y = np.empty(m)
+            y[rows] = solve_bt(-(H @ d + gv)[cols])
+            return d, y
+
+        out = apply(g, particular(b, X[:, 0]))
+        if out is None:
+            return None
+
+        def residuals(d: np.ndarray, y: np.ndarray):
+            res_d, res_p = -g - H @ d - A.T @ y, b - A @ d
+            return (
+                res_d,
+                res_p,
+                max(float(np.max(np.abs(res_d), initial=0.0)), float(np.max(np.abs(res_p), initial=0.0))),
+            )
+
+        d, y = out
+        scale = max(1.0, float(np.max(np.abs(g), initial=0.0)), float(np.max(np.abs(b), initial=0.0)))
+        res_d, res_p, err = residuals(d, y)
+        if err > 1e-14 * scale:  # one step of iterative refinement
+            corr = apply(-res_d, particular(res_p))
+            if corr is not None:
+                d, y = d + corr[0], y + corr[1]
+                _, _, err = residuals(d, y)
+        if not np.isfinite(err) or err > self.residual_tol * scale:
+            _log.debug("basis QP residual %.2e (scale %.1e): redone by the KKT LU", err, scale)
+            return None
+        self._last = (A.data.copy(), Z, solve_bt)
+        return QPSolution(
+            d, y, np.zeros(0), "solved", 1, 0.0, regularization=delta, curvature_checked=inertia_correction
+        )
+
+    # ------------------------------------------- for the bounds (qp_bounds)
+    def _last_for(self, A: sp.csc_matrix):
+        last = self._last
+        if (
+            last is None
+            or self.free is None
+            or not self._same_pattern(A)
+            or not np.array_equal(last[0], A.data)
+        ):
+            return None
+        return last
+
+    def null_space(self, A) -> np.ndarray | None:
+        """The basis ``Z = [−A_B⁻¹ A_F; I]`` of ``null(A)``, shape (n, r), from the last
+        basis solve with this very ``A`` (``None`` when that solve did not take the basis
+        path). Exact to rounding, unlike a projected random basis."""
+        last = self._last_for(canonical_csc(A))
+        return None if last is None else last[1]
+
+    def multipliers(self, A, rhs: np.ndarray) -> np.ndarray | None:
+        """``y`` with ``(Aᵀ y)_B = rhs_B`` by the last basis factorization of this ``A``
+        (the free rows hold too when ``rhs`` is stationary along ``Z``), or ``None``."""
+        last = self._last_for(canonical_csc(A))
+        if last is None:
+            return None
+        y = np.empty(self.m)
+        y[self.rows] = last[2](np.asarray(rhs)[self.cols])
+        return y
+
+
+def _pivot_rows(U: np.ndarray) -> np.ndarray:
+    """The ``r`` rows of ``U`` (n × r) a column-pivoted QR of ``Uᵀ`` would pick first:
+    greedily the row of largest remaining norm, then orthogonalize the rest against it.
+    (LAPACK's ``geqp3`` takes milliseconds on this wide shape; this takes O(n r²).)"""
+    W = U.copy()
+    picked = np.empty(U.shape[1], dtype=np.int64)
+    for k in range(U.shape[1]):
+        i = int(np.argmax(np.einsum("ij,ij->i", W, W)))
+        picked[k] = i
+        v = W[i] / np.linalg.norm(W[i])
+        W -= np.outer(W @ v, v)
+        W[i] = 0.0
+    return picked
+
+
+def _inertia_shift(Hr: np.ndarray, Z: np.ndarray, tol: float = 0.0) -> float:
+    """The ``δ`` that makes ``Hr + δ ZᵀZ`` positive definite: 0 if no generalized
+    eigenvalue of ``(Hr, ZᵀZ)`` is below ``−tol`` times the largest magnitude, else twice
+    the magnitude of the smallest (so the most negative curvature along ``Z`` becomes as
+    positive as it was negative)."""
+    if Hr.shape[0] == 0:
+        return 0.0
+    try:
+        mu = sla.eigh(Hr, Z.T @ Z, eigvals_only=True, check_finite=False)
+    except (ValueError, np.linalg.LinAlgError):
+        return 0.0
+    mu_min, mu_abs = float(mu[0]), float(np.abs(mu).max())
+    if mu_min >= -tol * mu_abs:
+        return 0.0
+    return 2.0 * max(-mu_min, 1e-12 * max(1.0, mu_abs))
+
+
+def _solve_reduced(Hr: np.ndarray, rhs: np.ndarray, Z: np.ndarray) -> np.ndarray | None:
+    """``Hr w = rhs`` for the reduced Hessian; a singular one is retried with ``δ ZᵀZ``
+    added, the reduced image of the KKT LU's primal regularization ``δ I``."""
+    if len(rhs) == 0:
+        return np.zeros(0)
+    for delta in (0.0, 1e-10, 1e-8, 1e-6):
+        M = Hr if delta == 0.0 else Hr + delta * (Z.T @ Z)
+        try:
+            lu, piv = sla.lu_factor(M, check_finite=False)
+        except (ValueError, np.linalg.LinAlgError):
+            continue
+        piv_abs = np.abs(np.diag(lu))
+        if not piv_abs.min() > 1e-15 * piv_abs.max():
+            continue
+        w = sla.lu_solve((lu, piv), rhs, check_finite=False)
+        if np.all(np.isfinite(w)):
+            return w
+    return None

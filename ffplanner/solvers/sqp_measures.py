@@ -1,0 +1,68 @@
+"""The scaled violation of the SQP's acceptable termination, and ``H + δ I`` on a fixed
+pattern.
+
+The plain tests of :mod:`ffplanner.solvers.sqp` are absolute (``‖c‖∞ ≤ 1e-10``); on stiff,
+ill-conditioned problems the iterates can stall above them at the noise floor of the
+terms that make up each row (a dynamics row sums inertial, elastic and actuator torques
+of 100 N m; its evaluation and the linear algebra leave errors that grow with those,
+not with 1). The measure here divides by the size of the terms:
+``max_i |c_i| / s_i``, ``s_i = max(1, Σ_j |∂c_i/∂x_j| |x_j|)`` (the linearization's terms
+at ``x``: ``M q̈``, ``A u``, ``D v`` … of a dynamics row; the configuration columns count
+``|x_j| = 1`` on a Lie group, where ``x`` stores no angle).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+
+class Scales:
+    """The scaled violation for one NLP (its layout is read once).
+
+    Args:
+        nlp: the transcribed problem (:class:`ffplanner.transcription.nlp.NLP`): ``n``,
+            ``n_store`` and, when they differ (a Lie group), ``N``, ``nq``, ``nv``,
+            ``nx``, ``nxs`` for the tangent layout.
+    """
+
+    def __init__(self, nlp) -> None:
+        self.n = nlp.n
+        self.euclidean = nlp.n == nlp.n_store
+        if not self.euclidean:
+            self.N, self.nq, self.nv = nlp.N, nlp.nq, nlp.nv
+            self.nx, self.nxs = nlp.nx, nlp.nxs
+
+    def magnitudes(self, x: np.ndarray) -> np.ndarray:
+        """``|x|`` in the tangent layout (length ``n``; configurations count 1 on a Lie
+        group)."""
+        if self.euclidean:
+            return np.abs(x)
+        X = np.asarray(x).reshape(self.N, self.nxs)
+        T = np.ones((self.N, self.nx))
+        T[:, self.nv :] = np.abs(X[:, self.nq :])
+        return T.ravel()
+
+    def violation(self, x: np.ndarray, c: np.ndarray, J: sp.spmatrix, bound_violation: float = 0.0) -> float:
+        """``max_i |c_i| / s_i`` (and the bound violation, absolute), dimensionless."""
+        if len(c) == 0:
+            return float(bound_violation)
+        s = np.maximum(1.0, abs(J) @ self.magnitudes(x))
+        return max(float(np.max(np.abs(c) / s)), float(bound_violation))
+
+
+def with_diagonal(H: sp.spmatrix, delta: float) -> sp.csc_matrix:
+    """``H + δ I`` as CSC whose pattern always holds the whole diagonal (also for
+    ``δ = 0``), so that a QP backend caching the pattern sees one pattern for every δ."""
+    H = sp.coo_matrix(H)
+    n = H.shape[0]
+    idx = np.arange(n)
+    M = sp.csc_matrix(
+        (
+            np.concatenate([H.data, np.full(n, float(delta))]),
+            (np.concatenate([H.row, idx]), np.concatenate([H.col, idx])),
+        ),
+        shape=H.shape,
+    )
+    M.sum_duplicates()
+    return M

@@ -1,0 +1,288 @@
+"""Initial guess: the machine in quasi-static equilibrium along the path.
+
+At every node the guess solves ``y(q) = y_d(t_k)`` (and the loop closures ``Φ(q) = 0``)
+together with the statics of the elastic passive joints, ``K (q_p − q_rest) = −g_p(q)``
+(springs against gravity; ``q_p = q_rest`` without gravity), by damped Newton, each
+node starting from the previous one so the inverse-kinematics branch is followed
+continuously from the seed. A start (and end) pose held by the springs against gravity
+is so found without a hand-computed ``rest``. Velocities and accelerations come from the
+same Jacobian (``J v = ẏ_d``, ``J qdd = ÿ_d − J̇ v``), the pseudo-accelerations from the
+generalized-α recursion and ``u`` from the inverse dynamics.
+
+When Newton fails, the output Jacobian is checked for rank loss first
+(:class:`~ffplanner.errors.SingularOutputError` names the components and joints), so
+an unreachable target (:class:`~ffplanner.errors.UnreachablePathError`, distance in
+the output's own unit) means a target out of reach.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ffplanner.errors import AssemblyError, SingularOutputError, StaticEquilibriumError, UnreachablePathError
+
+#: relative singular value below which the output Jacobian counts as rank-deficient
+#: (after a failed Newton solve; a solved node must be below SINGULAR_SOLVED)
+SINGULAR_FAILED = 1e-8
+SINGULAR_SOLVED = 1e-11
+
+
+def _stacked(
+    system, q: np.ndarray, y_target: np.ndarray, statics: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Residual ``[y(q) − y_target; Φ(q); statics]`` and its Jacobian (rows, nv).
+
+    ``statics`` are the tangent indices of elastic passive coordinates: their rows are
+    ``(g(q) + K (q − q_rest))_p / K_p`` [rad or m], the static deflection error.
+    """
+    y, J = system.output_and_jacobian(q)
+    res, jac = [y - y_target], [J]
+    if system.nlam:
+        phi, B = system.closure(q)
+        res.append(phi)
+        jac.append(B)
+    if statics is not None and len(statics):
+        zero = np.zeros(system.nv)
+        tau = system.inverse_dynamics(q, zero, zero)
+        dq = system.dynamics_derivatives(q, zero, zero)[0]
+        k = system.K[statics]
+        res.append(tau[statics] / k)
+        jac.append(dq[statics] / k[:, None])
+    if len(res) == 1:
+        return res[0], J
+    return np.concatenate(res), np.vstack(jac)
+
+
+def _solve_ik(
+    system,
+    q0: np.ndarray,
+    y_target: np.ndarray,
+    cols: np.ndarray,
+    iters: int = 100,
+    tol: float = 1e-13,
+    statics: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    q = q0.copy()
+    for _ in range(iters):
+        res, J = _stacked(system, q, y_target, statics)
+        err = -res
+        if np.max(np.abs(err)) < tol:
+            break
+        Ja = J[:, cols]
+        lam = 1e-10 + 1e-3 * float(err @ err)
+        if Ja.shape[0] <= Ja.shape[1]:
+            dq_a = Ja.T @ np.linalg.solve(Ja @ Ja.T + lam * np.eye(len(err)), err)
+        else:  # more equations than unknowns: damped least squares
+            dq_a = np.linalg.solve(Ja.T @ Ja + lam * np.eye(Ja.shape[1]), Ja.T @ err)
+        step = np.zeros(system.nv)
+        step[cols] = dq_a
+        nrm = np.linalg.norm(step)
+        if nrm > 0.5:
+            step *= 0.5 / nrm
+        q = pin.integrate(system.model, q, step)
+    return q, _stacked(system, q, y_target, statics)[0]
+
+
+def _closure_drift(system, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``Ḃ v`` of the position rows of the closures (orientation rows: 0), shape (m,)."""
+    if not system.nlam:
+        return np.zeros(0)
+    model, data = system.model, system.data
+    pin.forwardKinematics(model, data, q, v, np.zeros(system.nv))
+    pin.updateFramePlacements(model, data)
+    out = []
+    for c in system.closures:
+        aa = pin.getFrameClassicalAcceleration(model, data, c.frame_a_id, pin.LOCAL_WORLD_ALIGNED)
+        ab = pin.getFrameClassicalAcceleration(model, data, c.frame_b_id, pin.LOCAL_WORLD_ALIGNED)
+        out.append((aa.linear - ab.linear)[list(c.axes)])
+        if c.kind == "weld":
+            out.append(np.zeros(3))
+    return np.concatenate(out)
+
+
+def _closure_of_row(system, row: int) -> str:
+    for c in system.closures:
+        if row < c.size:
+            return c.name
+        row -= c.size
+    return "joint constraints"
+
+
+def check_closures(system, q: np.ndarray) -> None:
+    """Raise :class:`AssemblyError` naming the first redundant closure (rank of ``B``)."""
+    if not system.closures:
+        return
+    B = system.closure(q)[1]
+    start, rank = 0, 0
+    for c in system.closures:
+        r = np.linalg.matrix_rank(B[: start + c.size], tol=1e-9)
+        if r < rank + c.size:
+            raise AssemblyError(
+                f"loop closure '{c.name}' is redundant at the initial guess: its {c.size} rows add "
+                f"only {r - rank} to the rank of the constraint Jacobian B; remove it or constrain "
+                "fewer directions (a planar loop needs 'planar_point', not 'point')",
+                c.name,
+            )
+        rank, start = r, start + c.size
+
+
+def guess_columns(system) -> np.ndarray:
+    """Tangent coordinates the rigid guess solves for: the actuated ones, plus — on
+    closed loops — the passive joints without a spring (they must move to keep the loop
+    closed); elastic passive joints stay at rest."""
+    cols = list(system.actuated_v)
+    if system.nlam:
+        for p, iv in zip(system.passive, system.passive_v, strict=True):
+            if p.stiffness == 0.0:
+                cols.append(int(iv))
+    return np.array(sorted(cols), dtype=int)
+
+
+def static_coordinates(system) -> np.ndarray:
+    """Tangent indices of the elastic passive coordinates whose statics the guess
+    solves: passive joints with a spring, on open chains (on closed loops the closure
+    multipliers enter their statics; there they stay at rest)."""
+    if system.nlam:
+        return np.zeros(0, dtype=int)
+    out: list[int] = []
+    for p in system.passive:
+        if p.stiffness > 0.0:
+            jm = system.model.joints[system.model.getJointId(p.name)]
+            out += range(jm.idx_v, jm.idx_v + jm.nv)
+    return np.array(out, dtype=int)
+
+
+def singular_output(
+    system, q: np.ndarray, cols: np.ndarray, node: int, time: float, threshold: float
+) -> SingularOutputError | None:
+    """The rank-loss error of ``[J_y; B]`` over the columns ``cols`` at ``q`` when its
+    smallest singular value is below ``threshold`` times the largest, else ``None``."""
+    _, J = _stacked(system, q, np.zeros(system.ny))
+    Jc = J[:, cols]
+    if Jc.shape[0] > Jc.shape[1] or not Jc.size:
+        return None
+    U, sv, Vt = np.linalg.svd(Jc, full_matrices=False)
+    smax, smin = float(sv[0]), float(sv[-1])
+    if smin > threshold * max(smax, 1.0):
+        return None
+    rows = system.output_labels() + [f"closure {_closure_of_row(system, i)}" for i in range(system.nlam)]
+    u, v = np.abs(U[:, -1]), np.abs(Vt[-1])
+    names = system.coordinate_names
+    outs = [rows[i] for i in np.flatnonzero(u > 0.2 * u.max())]
+    joints = [f"{names[cols[i]]} ({Vt[-1, i]:+.2f})" for i in np.flatnonzero(v > 0.2 * v.max())]
+    return SingularOutputError(node, time, outs, joints, smin, smax)
+
+
+def _unreachable(system, k: int, t: float, err: np.ndarray, statics: np.ndarray):
+    """The error for a node where Newton left ``err``: a closure, a static equilibrium
+    or an output target, with the distance in that row's unit."""
+    worst = int(np.argmax(np.abs(err)))
+    ny, m = system.ny, system.nlam
+    if worst >= ny + m:  # a statics row
+        iv = int(statics[worst - ny - m])
+        return StaticEquilibriumError(system.coordinate_names[iv], k, t, float(abs(err[worst])))
+    if worst >= ny:  # a closure row
+        name = _closure_of_row(system, worst - ny)
+        res = float(np.max(np.abs(err[ny : ny + m])))
+        return AssemblyError(
+            f"loop closure '{name}' cannot be assembled at node {k} (t = {t:.4f} s): "
+            f"the rigid guess leaves a closure residual of {res:.3e} m; check the closure's "
+            "frames and the initial-guess seed",
+            name,
+            k,
+            t,
+            res,
+        )
+    o = next(
+        o
+        for o in system.outputs
+        if system.output_slice(o.name).start <= worst < system.output_slice(o.name).stop
+    )
+    sl = system.output_slice(o.name)
+    dist = float(np.linalg.norm(err[sl]))
+    return UnreachablePathError(
+        o.name, k, t, dist, "rad" if o.kind == "orientation" else "m", o.components[worst - sl.start]
+    )
+
+
+def rigid_guess(nlp, seed: dict[str, float] | None = None) -> np.ndarray:
+    """The quasi-static initial iterate for ``nlp`` (flat, length ``nlp.n_store``).
+
+    Raises:
+        CountError: the counts of actuators, outputs and closures are not well-posed
+            (with the objective: redundant actuation needs a term that weighs it).
+        SingularOutputError: the output Jacobian loses rank (outputs, joints, node).
+        UnreachablePathError: naming the output, node, time and distance where IK fails.
+        StaticEquilibriumError: no static equilibrium of an elastic joint at a node.
+    """
+    system = nlp.system
+    if hasattr(system, "initial_guess"):  # e.g. the absolute-coordinate formulation
+        return system.initial_guess(nlp, seed)
+    from ffplanner.transcription.nlp import check_counts
+
+    model = system.model
+    N = nlp.N
+    q = system.q_rest.copy()
+    for name, val in (seed or {}).items():
+        jm = model.joints[model.getJointId(name)]
+        if jm.nq == 1:
+            q[jm.idx_q] = val
+        elif jm.nq == 2 and jm.nv == 1:
+            q[jm.idx_q : jm.idx_q + 2] = (np.cos(val), np.sin(val))
+    kin_cols = guess_columns(system)
+    statics = static_coordinates(system)
+    cols = np.array(sorted(set(kin_cols.tolist()) | set(statics.tolist())), dtype=int)
+    m = system.nlam
+    if m:  # a redundant closure is named before the counts it spoils
+        check_closures(system, q)
+    check_counts(system, nlp.problem.objectives)
+    Q = np.empty((N, system.nq))
+    V = np.zeros((N, system.nv))
+    QDD = np.zeros((N, system.nv))
+    zeros_m = np.zeros(m + len(statics))  # closure and statics rows: no motion of their own
+    for k in range(N):
+        tk = float(nlp.t[k])
+        q_start = q
+        q, err = _solve_ik(system, q, nlp.y_des[k], cols, statics=statics)
+        if np.max(np.abs(err)) > 1e-8:
+            # rank loss first: a singular output choice is not an unreachable target
+            raise (
+                singular_output(system, q, kin_cols, k, tk, SINGULAR_FAILED)
+                or singular_output(system, q_start, kin_cols, k, tk, SINGULAR_FAILED)
+                or _unreachable(system, k, tk, err, statics)
+            )
+        singular = singular_output(system, q, kin_cols, k, tk, SINGULAR_SOLVED)
+        if singular is not None:
+            raise singular
+        Q[k] = q
+        _, J = _stacked(system, q, nlp.y_des[k], statics)
+        Jc = J[:, cols]
+        pinv = (
+            np.linalg.inv(Jc)
+            if Jc.shape[0] == Jc.shape[1] and np.linalg.cond(Jc) < 1e10
+            else np.linalg.pinv(Jc)
+        )
+        V[k, cols] = pinv @ np.concatenate([nlp.yd_des[k], zeros_m])
+        # the statics rows' own drift (d/dt of their Jacobian) is left out: a guess
+        drift = np.concatenate(
+            [system.frame_velocity_drift(q, V[k]), _closure_drift(system, q, V[k]), np.zeros(len(statics))]
+        )
+        QDD[k, cols] = pinv @ (np.concatenate([nlp.ydd_des[k], zeros_m]) - drift)
+        if k + 1 < N:  # predictor for the next node: Newton then needs one or two steps
+            dt = nlp.t[k + 1] - nlp.t[k]
+            q = pin.integrate(model, q, dt * V[k] + 0.5 * dt * dt * QDD[k])
+    check_closures(system, Q[0])
+    A = nlp.options.scheme.pseudo_accelerations(QDD)
+    U = np.empty((N, system.nu))
+    A_pinv = np.linalg.pinv(system.A)
+    lam = np.zeros((N, m))
+    for k in range(N):
+        tau = system.inverse_dynamics(Q[k], V[k], QDD[k])
+        if m:  # A u − Bᵀ λ = τ in the least-squares sense
+            B = system.closure(Q[k])[1]
+            sol = np.linalg.lstsq(np.hstack([system.A, -B.T]), tau, rcond=None)[0]
+            U[k], lam[k] = sol[: system.nu], sol[system.nu :]
+        else:
+            U[k] = A_pinv @ tau
+    return nlp.join(Q, V, QDD, A, lam, U)

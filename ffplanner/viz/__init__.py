@@ -1,0 +1,1 @@
+"""Playback in the browser (meshcat) and the PNG plots."""
