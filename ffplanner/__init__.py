@@ -14,7 +14,8 @@ from ffplanner.errors import (
     UnknownNameError,
     UnreachablePathError,
 )
-from ffplanner.model.system import Output, PassiveJoint, System
+from ffplanner.model.spec import Output, PassiveJoint
+from ffplanner.model.system import System
 from ffplanner.planner import build, plan
 from ffplanner.problem.objectives import ControlEffort, Objective, PassiveMotion
 from ffplanner.problem.paths import Arc, Hold, Horizon, Line, Path, Quintic, Reference, Septic, TimeLaw

@@ -7,7 +7,8 @@ from factories import serial_task
 
 import ffplanner
 from ffplanner.analysis.servo_ivp import integrate_servo
-from ffplanner.model.system import Output, System
+from ffplanner.model.spec import Output
+from ffplanner.model.system import System
 from ffplanner.problem.paths import Line, Quintic, Reference
 from ffplanner.transcription.guess import rigid_guess
 

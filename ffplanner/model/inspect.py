@@ -66,11 +66,12 @@ def _finite(x: float) -> float | None:
 def _resolve(source: str | Path | None, robot: str | None) -> tuple[str, Path, System | None, pin.Model]:
     """``(kind, urdf path, System or None, model)`` for a robot name, URDF or system file."""
     from ffplanner.model import robots
-    from ffplanner.model.system import System, _build_model
+    from ffplanner.model.system import System
+    from ffplanner.model.urdf_model import build_model
 
     if robot is not None:
         urdf = robots.urdf_path(robot, field="--robot")
-        return "robot", urdf, None, _build_model(urdf)
+        return "robot", urdf, None, build_model(urdf)
     if source is None:
         raise ConfigError("no robot given", expected="a URDF, a system.yaml, or --robot NAME")
     path = Path(source)
@@ -81,7 +82,7 @@ def _resolve(source: str | Path | None, robot: str | None) -> tuple[str, Path, S
         if system.urdf is None:  # from_file always records the URDF it built the model from
             raise ConfigError("the system names no URDF", file=path, field="urdf", expected="a URDF or robot")
         return "system", Path(system.urdf), system, system.model
-    return "urdf", path, None, _build_model(path)
+    return "urdf", path, None, build_model(path)
 
 
 def describe(source: str | Path | None = None, robot: str | None = None) -> dict[str, Any]:

@@ -10,144 +10,22 @@ Units are SI: metres, radians, kilograms, newtons, seconds.
 
 from __future__ import annotations
 
-import functools
 import logging
 import math
-import xml.etree.ElementTree as ET
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
-from ffplanner.config import Section, load_yaml
-from ffplanner.errors import ConfigError, ModelError, UnknownNameError
-from ffplanner.model import model_check, robots
+from ffplanner.config import load_yaml
+from ffplanner.errors import ConfigError, UnknownNameError
+from ffplanner.model import robots
+from ffplanner.model.output_kinematics import OutputKinematics
+from ffplanner.model.spec import Output, PassiveJoint
+from ffplanner.model.system_file import parse_system
 
 _log = logging.getLogger(__name__)
-
-_AXES = {"x": 0, "y": 1, "z": 2}
-_PLANES = {"xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}
-
-
-@dataclass(frozen=True)
-class Output:
-    """A named output of a frame: components ``x``/``y``/``z`` of its origin in the world
-    (``kind="position"``, [m]) or of its orientation error ``log3(R_refᵀ R)``
-    (``kind="orientation"``, rotation vector [rad] in the reference frame ``R_ref``).
-
-    Attributes:
-        name: output name used by the task's paths.
-        frame: Pinocchio frame name; frame_id its index.
-        components: axes selected, e.g. ``("x", "y")``.
-        kind: ``"position"`` or ``"orientation"``.
-        reference: ``R_ref`` row-major (9 numbers) for orientation outputs.
-        relative_to: another frame (``relative_id`` its index): the position
-            ``R_rᵀ (p_f − p_r)`` in that frame, or the orientation ``log3(R_refᵀ R_rᵀ R_f)``.
-    """
-
-    name: str
-    frame: str
-    frame_id: int
-    components: tuple[str, ...]
-    kind: str = "position"
-    reference: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
-    relative_to: str | None = None
-    relative_id: int = -1
-
-    @property
-    def plain(self) -> bool:
-        """A world-frame position (Pinocchio's kinematic Hessians and classical
-        accelerations apply directly)."""
-        return self.kind == "position" and self.relative_to is None
-
-    @property
-    def reference_matrix(self) -> np.ndarray:
-        """``R_ref`` (3, 3) of an orientation output (row-major ``reference``)."""
-        return np.asarray(self.reference, dtype=float).reshape(3, 3)
-
-    @property
-    def size(self) -> int:
-        return len(self.components)
-
-    @functools.cached_property
-    def rows(self) -> list[int]:
-        return [_AXES[c] for c in self.components]
-
-
-@dataclass(frozen=True)
-class PassiveJoint:
-    """An unactuated joint with a parallel spring-damper (``c`` [N m/rad or N/m],
-    ``d`` [N m s/rad or N s/m], rest position ``rest`` [rad or m])."""
-
-    name: str
-    stiffness: float = 0.0
-    damping: float = 0.0
-    rest: float = 0.0
-
-
-def _validate_urdf(path: Path) -> None:
-    """Check the URDF before Pinocchio sees it, so a bad file gets a clear message."""
-    if not path.is_file():
-        raise ModelError("URDF file not found", file=path)
-    try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as exc:
-        raise ModelError(f"malformed URDF (XML error: {exc})", file=path) from None
-    if root.tag != "robot":
-        raise ModelError(f"not a URDF: the root element is <{root.tag}>, expected <robot>", file=path)
-    links = {link.get("name") for link in root.findall("link")}
-    if not links:
-        raise ModelError("malformed URDF: no <link> element", file=path)
-    for joint in root.findall("joint"):
-        name = joint.get("name")
-        jtype = joint.get("type")
-        if jtype not in ("fixed", "revolute", "continuous", "prismatic", "floating", "planar"):
-            raise ModelError(f"malformed URDF: joint '{name}' has type '{jtype}'", file=path)
-        for tag in ("parent", "child"):
-            el = joint.find(tag)
-            if el is None or el.get("link") not in links:
-                raise ModelError(
-                    f"malformed URDF: joint '{name}' has no valid <{tag} link=...> "
-                    f"(links: {', '.join(sorted(n for n in links if n))})",
-                    file=path,
-                )
-    try:
-        import yourdfpy
-
-        yourdfpy.URDF.load(
-            str(path),
-            build_scene_graph=False,
-            load_meshes=False,
-            build_collision_scene_graph=False,
-            load_collision_meshes=False,
-        )
-    except Exception as exc:  # yourdfpy raises many types on bad input
-        raise ModelError(f"malformed URDF: {type(exc).__name__}: {exc}", file=path) from None
-
-
-#: root joints a system file may put under the URDF's root link (``base:``)
-BASES = ("fixed", "free-flyer", "planar")
-
-
-def _build_model(urdf: Path, package_dirs: list[str] | None = None, base: str = "fixed") -> pin.Model:
-    """The Pinocchio model of ``urdf``; ``base`` adds a root joint named ``base``:
-    ``"free-flyer"`` (nq = 7, nv = 6: position + unit quaternion) or ``"planar"``
-    (nq = 4, nv = 3: x, y, cos θ, sin θ, in the x-y plane)."""
-    if urdf.is_file():  # physics first: urdfdom reads mass="nan" as 0 and goes on
-        model_check.check_urdf(urdf)
-    _validate_urdf(urdf)
-    try:
-        if base == "fixed":
-            model = pin.buildModelFromUrdf(str(urdf))
-        else:
-            root = pin.JointModelFreeFlyer() if base == "free-flyer" else pin.JointModelPlanar()
-            model = pin.buildModelFromUrdf(str(urdf), root, "base")
-    except Exception as exc:
-        raise ModelError(f"Pinocchio cannot build the model: {exc}", file=urdf) from None
-    model_check.check_model(model, urdf)
-    return model
 
 
 class System:
@@ -258,12 +136,7 @@ class System:
         )
         self._elastic = bool(np.any(self.K))
         self._diag = np.diag_indices(self.nv)
-        # (output, rows of y, translation rows or None) for the fused node evaluation
-        self._output_slots, i = [], 0
-        for o in self.outputs:
-            self._output_slots.append((o, slice(i, i + o.size), np.array(o.rows) if o.plain else None))
-            i += o.size
-        self._fast_outputs = self._fast_output_setup()
+        self.kinematics = OutputKinematics(self.model, self.data, self.outputs)
         _log.debug("system %s: nq=%d nv=%d nu=%d ny=%d", name, self.nq, self.nv, self.nu, self.ny)
 
     # ------------------------------------------------------------------ names
@@ -365,34 +238,7 @@ class System:
         dv.reshape(-1)[::step] += self.D
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
-        for o, sl, rows in self._output_slots:
-            if rows is not None:  # world-frame position: straight from Pinocchio
-                y[sl] = data.oMf[o.frame_id].translation[rows]
-                Jy[sl] = pin.getFrameJacobian(model, data, o.frame_id, pin.LOCAL_WORLD_ALIGNED)[rows]
-            else:
-                y[sl] = self._out_value(o)
-                Jy[sl] = self._out_jacobian(o)
-
-    def _fast_output_setup(self) -> tuple | None:
-        """For outputs that are all world-frame positions: per output, the parent joint
-        (index into a list of distinct joints), the frame's offset in that joint's frame
-        and the velocity columns of the joint's support (``None`` otherwise)."""
-        if not self.outputs or any(rows is None for _, _, rows in self._output_slots):
-            return None
-        joints: list[int] = []
-        per_output = []
-        for o, sl, rows in self._output_slots:
-            frame = self.model.frames[o.frame_id]
-            j = int(frame.parentJoint)
-            if j not in joints:
-                joints.append(j)
-            support = np.zeros(self.nv, dtype=bool)
-            for sj in self.model.supports[j]:
-                if sj > 0:
-                    jm = self.model.joints[sj]
-                    support[jm.idx_v : jm.idx_v + jm.nv] = True
-            per_output.append((joints.index(j), frame.placement.translation.copy(), support, sl, rows))
-        return joints, per_output
+        self.kinematics.fill(y, Jy)
 
     def evaluate_nodes(
         self,
@@ -416,10 +262,10 @@ class System:
             return
         model, data = self.model, self.data
         rnea_d = pin.computeRNEADerivatives
-        if self._fast_outputs is not None:
+        if self.kinematics.fast_positions is not None:
             # positions only: computeRNEADerivatives fills data.J (world frame) and data.oMi;
             # the frame positions and Jacobians follow vectorized over the nodes
-            joints, per_output = self._fast_outputs
+            joints, per_output = self.kinematics.fast_positions
             N = len(Q)
             Jw = np.empty((N, 6, self.nv))
             T = np.empty((N, len(joints), 4, 4))
@@ -442,22 +288,14 @@ class System:
                 Y[:, sl] = p[:, rows]
                 JY[:, sl] = Jl[:, rows]
         else:
-            jacs, frames, get_j = (pin.computeJointJacobians, pin.updateFramePlacements, pin.getFrameJacobian)
-            lwa = pin.LOCAL_WORLD_ALIGNED
-            slots = self._output_slots
+            jacs, frames, fill = pin.computeJointJacobians, pin.updateFramePlacements, self.kinematics.fill
             for k in range(len(Q)):
                 q = Q[k]
                 DQ[k], DV[k], M[k] = rnea_d(model, data, q, V[k], QDD[k])
                 R[k] = data.tau
                 jacs(model, data, q)
                 frames(model, data)
-                for o, sl, rows in slots:
-                    if rows is not None:
-                        Y[k, sl] = data.oMf[o.frame_id].translation[rows]
-                        JY[k, sl] = get_j(model, data, o.frame_id, lwa)[rows]
-                    else:
-                        Y[k, sl] = self._out_value(o)
-                        JY[k, sl] = self._out_jacobian(o)
+                fill(Y[k], JY[k])
         R -= U @ self.A.T
         R += self.D * V
         if self._elastic:
@@ -518,158 +356,39 @@ class System:
         return self.dynamics(q, v, qdd, np.zeros(self.nu))
 
     # -------------------------------------------------------------- outputs
-    def _kinematics(self, q: np.ndarray) -> None:
-        pin.forwardKinematics(self.model, self.data, q)
-        pin.updateFramePlacements(self.model, self.data)
-
-    def _out_value(self, o: Output) -> np.ndarray:
-        """One output's value from ``data.oMf`` (kinematics done)."""
-        M = self.data.oMf[o.frame_id]
-        if o.relative_to is not None:
-            M = self.data.oMf[o.relative_id].actInv(M)
-        if o.kind == "position":
-            return M.translation[o.rows]
-        return pin.log3(o.reference_matrix.T @ M.rotation)[o.rows]
-
-    def _out_jacobian(self, o: Output) -> np.ndarray:
-        """One output's Jacobian (joint Jacobians and frame placements computed).
-
-        Orientation: ``y = log3(R_refᵀ R)``, ``∂y/∂q = Jlog3(R_refᵀ R) J_ω,local``.
-        """
-        if o.plain:
-            return pin.getFrameJacobian(self.model, self.data, o.frame_id, pin.LOCAL_WORLD_ALIGNED)[o.rows]
-        if o.relative_to is None:
-            E = o.reference_matrix.T @ self.data.oMf[o.frame_id].rotation
-            Jl = pin.getFrameJacobian(self.model, self.data, o.frame_id, pin.LOCAL)[3:]
-            return (pin.Jlog3(E) @ Jl)[o.rows]
-        Mr, Mf = self.data.oMf[o.relative_id], self.data.oMf[o.frame_id]
-        Rr = Mr.rotation
-        if o.kind == "position":
-            # d/dt R_rᵀ (p_f − p_r) = R_rᵀ (v_f − v_r) + [p]× ω_r,local
-            Jf = pin.getFrameJacobian(self.model, self.data, o.frame_id, pin.LOCAL_WORLD_ALIGNED)
-            Jr = pin.getFrameJacobian(self.model, self.data, o.relative_id, pin.LOCAL_WORLD_ALIGNED)
-            p = Rr.T @ (Mf.translation - Mr.translation)
-            return (Rr.T @ (Jf[:3] - Jr[:3]) + pin.skew(p) @ (Rr.T @ Jr[3:]))[o.rows]
-        # R = R_rᵀ R_f: body angular velocity ω_f,local − Rᵀ ω_r,local
-        R = Rr.T @ Mf.rotation
-        Jf = pin.getFrameJacobian(self.model, self.data, o.frame_id, pin.LOCAL)[3:]
-        Jr = pin.getFrameJacobian(self.model, self.data, o.relative_id, pin.LOCAL)[3:]
-        return (pin.Jlog3(o.reference_matrix.T @ R) @ (Jf - R.T @ Jr))[o.rows]
-
     def output(self, q: np.ndarray) -> np.ndarray:
         """Output vector ``y(q)`` [m for positions, rad for orientations], shape (ny,)."""
-        self._kinematics(q)
-        return np.concatenate([self._out_value(o) for o in self.outputs]) if self.outputs else np.zeros(0)
+        return self.kinematics.output(q)
 
     def output_jacobian(self, q: np.ndarray) -> np.ndarray:
         """``∂y/∂q`` in tangent coordinates, shape (ny, nv)."""
-        return self.output_and_jacobian(q)[1]
+        return self.kinematics.output_and_jacobian(q)[1]
 
     def output_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``y(q)`` and ``∂y/∂q`` (ny, nv) from one kinematics pass."""
-        pin.computeJointJacobians(self.model, self.data, q)
-        pin.updateFramePlacements(self.model, self.data)
-        y = np.empty(self.ny)
-        J = np.empty((self.ny, self.nv))
-        model, data = self.model, self.data
-        for o, sl, rows in self._output_slots:
-            if rows is not None:
-                y[sl] = data.oMf[o.frame_id].translation[rows]
-                J[sl] = pin.getFrameJacobian(model, data, o.frame_id, pin.LOCAL_WORLD_ALIGNED)[rows]
-            else:
-                y[sl] = self._out_value(o)
-                J[sl] = self._out_jacobian(o)
-        return y, J
+        return self.kinematics.output_and_jacobian(q)
 
     def output_hessian(self, q: np.ndarray, w: np.ndarray, step: float = 1e-6) -> np.ndarray:
-        """``Σ_i w_i ∂²y_i/∂q²``, shape (nv, nv): world-position rows from Pinocchio's
-        kinematic Hessians; orientation and relative rows by central differences of their
-        analytic Jacobian along each tangent direction (``pin.integrate``)."""
-        return self.output_second_derivatives(q, np.zeros(self.nv), w, step)[1]
+        """``Σ_i w_i ∂²y_i/∂q²``, shape (nv, nv) (:meth:`output_second_derivatives`)."""
+        return self.kinematics.second_derivatives(q, np.zeros(self.nv), w, step)[1]
 
     def output_second_derivatives(
         self, q: np.ndarray, v: np.ndarray, w: np.ndarray, step: float = 1e-6
     ) -> tuple[np.ndarray, np.ndarray]:
-        """``∂(J_y(q) v)/∂q`` (ny, nv) and ``Σ_i w_i ∂²y_i/∂q²`` (nv, nv) from one
-        kinematic-Hessian pass (the stabilized servo rows need both); orientation and
-        relative rows by central differences of their analytic Jacobian."""
-        model, data = self.model, self.data
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        pin.computeJointKinematicHessians(model, data, q)
-        dJv = np.zeros((self.ny, self.nv))
-        H = np.zeros((self.nv, self.nv))
-        rot_rows: list[int] = []
-        i = 0
-        for o in self.outputs:
-            if not o.plain:
-                rot_rows.extend(range(i, i + o.size))
-                i += o.size
-                continue
-            Hk = pin.getFrameKinematicHessian(model, data, o.frame_id, pin.LOCAL_WORLD_ALIGNED)
-            Hk = Hk.ravel(order="C").reshape((6, self.nv, self.nv), order="F")
-            for r in o.rows:  # Hk[r, j, k] = ∂J[r, j]/∂q_k
-                dJv[i] = v @ Hk[r]
-                H += w[i] * Hk[r]
-                i += 1
-        if rot_rows:
-            rows = np.array(rot_rows)
-            for j in range(self.nv):
-                e = np.zeros(self.nv)
-                e[j] = step
-                dJ = (
-                    self.output_and_jacobian(pin.integrate(model, q, e))[1]
-                    - self.output_and_jacobian(pin.integrate(model, q, -e))[1]
-                )[rows] / (2 * step)
-                dJv[rows, j] = dJ @ v
-                H[:, j] += w[rows] @ dJ
-        return dJv, 0.5 * (H + H.T)
+        """``∂(J_y(q) v)/∂q`` (ny, nv) and ``Σ_i w_i ∂²y_i/∂q²`` (nv, nv)
+        (:meth:`ffplanner.model.output_kinematics.OutputKinematics.second_derivatives`)."""
+        return self.kinematics.second_derivatives(q, v, w, step)
 
     def frame_velocity_drift(self, q: np.ndarray, v: np.ndarray, step: float = 1e-6) -> np.ndarray:
         """``J̇ v`` for the outputs (acceleration of ``y`` at ``qdd = 0``), shape (ny,)
-        [m/s² or rad/s²]. Orientation rows: ``d/dt(Jlog3) ω + Jlog3 ω̇``, the first
-        term by a central difference along ``v``."""
-        pin.forwardKinematics(self.model, self.data, q, v, np.zeros(self.nv))
-        pin.updateFramePlacements(self.model, self.data)
-        out = []
-        rot = []
-        generic = []
-        for o in self.outputs:
-            if o.plain:
-                acc = pin.getFrameClassicalAcceleration(
-                    self.model, self.data, o.frame_id, pin.LOCAL_WORLD_ALIGNED
-                )
-                out.append(acc.linear[o.rows])
-            elif o.relative_to is not None:  # d/dt(J) v by a central difference along v
-                out.append(np.zeros(o.size))
-                generic.append((len(out) - 1, o))
-            else:
-                E = o.reference_matrix.T @ self.data.oMf[o.frame_id].rotation
-                om = pin.getFrameVelocity(self.model, self.data, o.frame_id, pin.LOCAL).angular
-                al = pin.getFrameAcceleration(self.model, self.data, o.frame_id, pin.LOCAL).angular
-                out.append((pin.Jlog3(E) @ al)[o.rows])
-                rot.append((len(out) - 1, o, om.copy()))
-        for idx, o, om in rot:
-            jl = []
-            for sgn in (1.0, -1.0):
-                qs = pin.integrate(self.model, q, sgn * step * v)
-                self._kinematics(qs)
-                jl.append(pin.Jlog3(o.reference_matrix.T @ self.data.oMf[o.frame_id].rotation))
-            out[idx] = out[idx] + (((jl[0] - jl[1]) / (2 * step)) @ om)[o.rows]
-        for idx, o in generic:
-            jv = []
-            for sgn in (1.0, -1.0):
-                pin.computeJointJacobians(self.model, self.data, pin.integrate(self.model, q, sgn * step * v))
-                pin.updateFramePlacements(self.model, self.data)
-                jv.append(self._out_jacobian(o) @ v)
-            out[idx] = (jv[0] - jv[1]) / (2 * step)
-        return np.concatenate(out) if out else np.zeros(0)
+        [m/s² or rad/s²]."""
+        return self.kinematics.velocity_drift(q, v, step)
 
     def with_actuated(self, joints: list[str]) -> System:
         """A copy where ``joints`` (passive here) are actuated too; their springs stay."""
         passive = [p for p in self.passive if p.name not in joints]
         extra = [p for p in self.passive if p.name in joints]
-        sys = System(
+        system = System(
             self.model,
             self.actuated + [p.name for p in extra],
             passive,
@@ -683,12 +402,12 @@ class System:
             closures=self.closures,
         )
         for p in extra:
-            jm = sys.model.joints[sys.model.getJointId(p.name)]
-            sys.K[jm.idx_v] = p.stiffness
-            sys.D[jm.idx_v] = p.damping
-            sys._elastic = bool(np.any(sys.K))
-        sys.locked = dict(self.locked)
-        return sys
+            jm = system.model.joints[system.model.getJointId(p.name)]
+            system.K[jm.idx_v] = p.stiffness
+            system.D[jm.idx_v] = p.damping
+            system._elastic = bool(np.any(system.K))
+        system.locked = dict(self.locked)
+        return system
 
     # ---------------------------------------------------------------- loading
     @classmethod
@@ -701,154 +420,21 @@ class System:
     def from_dict(cls, data: dict[str, Any], path: str | Path) -> System:
         """Build from the content of a system file; relative paths are resolved against
         ``path``'s folder and errors name ``path``."""
-        path = Path(path)
-        sec = Section(data, path)
-        sec.check_keys(
-            [
-                "name",
-                "urdf",
-                "robot",
-                "gravity",
-                "plane",
-                "actuated",
-                "passive",
-                "outputs",
-                "package_dirs",
-                "closures",
-                "base",
-                "locked",
-                "flexible",
-            ]
-        )
-        package_dirs = [str((path.parent / p).resolve()) for p in sec.strings("package_dirs", [])]
-        if "robot" in sec:  # a robot by name from example-robot-data (ffplanner.model.robots)
-            if "urdf" in sec:
-                raise sec.error("robot", "give either 'robot' or 'urdf', not both")
-            urdf = robots.urdf_path(sec.string("robot"), file=path, field="robot")
-            package_dirs += robots.package_dirs()
-        else:
-            urdf_rel = sec.string("urdf")
-            urdf = (path.parent / urdf_rel).resolve()
-        try:
-            model = _build_model(urdf, package_dirs, sec.string("base", "fixed", choices=list(BASES)))
-        except ModelError as exc:
-            raise ModelError(f"{exc} (named by field 'urdf' of {path})", file=None) from None
-        flex: list[Any] = []  # links made flexible (docs/flexible.md): a transformed URDF, elastic joints
-        if sec.raw("flexible", None) is not None:
-            from ffplanner.model import flexible_urdf
-
-            urdf, flex = flexible_urdf.apply(
-                sec.section("flexible"), Path(urdf), sec.raw("plane", None), model
-            )
-            model = _build_model(urdf, package_dirs, sec.string("base", "fixed", choices=list(BASES)))
-        locked = _locked_values(sec, model, path)
-        if locked:
-            model = lock_joints(model, locked)
-        gravity = np.array(sec.vector("gravity", [0.0, 0.0, -9.81], size=3))
-        plane = sec.string("plane", None) if sec.raw("plane", None) is not None else None
-        if plane is not None and plane not in _PLANES:
-            raise sec.error("plane", f"got '{plane}'", expected="one of xy, xz, yz")
-        joints = [model.names[i] for i in range(1, model.njoints)]
-        psec = sec.section("passive", {})
-        # default: every joint neither passive nor locked is actuated, in model order
-        flex_names = {f.name for f in flex}
-        actuated = sec.strings(
-            "actuated", [j for j in joints if j not in psec.keys() and j not in flex_names]
-        )
-        for i, j in enumerate(actuated):
-            if j in locked:
-                raise sec.error(
-                    f"actuated[{i}]", f"joint '{j}' is locked", expected="a joint not listed under 'locked'"
-                )
-            if j not in joints:
-                raise UnknownNameError("joint", j, joints, file=path, field=f"actuated[{i}]")
-        passive = []
-        for jname in psec.keys():
-            if jname in locked:
-                raise psec.error(
-                    jname, f"joint '{jname}' is locked", expected="a joint not listed under 'locked'"
-                )
-            if jname not in joints:
-                raise UnknownNameError("joint", jname, joints, file=path, field=f"passive.{jname}")
-            jsec = (
-                psec.section(jname, {})
-                if psec.raw(jname) is not None
-                else Section({}, path, psec.field(jname))
-            )
-            jsec.check_keys(["stiffness", "damping", "rest"])
-            passive.append(
-                PassiveJoint(
-                    jname,
-                    jsec.number("stiffness", 0.0, low=0.0),
-                    jsec.number("damping", 0.0, low=0.0),
-                    jsec.number("rest", 0.0),
-                )
-            )
-        passive += [PassiveJoint(f.name, f.stiffness, f.damping) for f in flex if f.name not in psec.keys()]
-        frames = [f.name for f in model.frames]
-        outputs = []
-        osec = sec.section("outputs")
-        if not osec.keys():
-            raise osec.error(None, "no outputs defined", expected="at least one named output")
-        for oname in osec.keys():
-            o = osec.section(oname)
-            o.check_keys(["frame", "components", "kind", "reference_rpy", "relative_to", "offset"])
-            frame = o.string("frame")
-            if not model.existFrame(frame):
-                raise UnknownNameError("frame", frame, frames, file=path, field=o.field("frame"))
-            if "offset" in o:  # a point fixed in the frame: add an operational frame for it
-                off = np.array(o.vector("offset", size=3))
-                parent = model.frames[model.getFrameId(frame)]
-                placement = parent.placement * pin.SE3(np.eye(3), off)
-                frame = f"{oname}@{frame}"
-                model.addFrame(
-                    pin.Frame(
-                        frame,
-                        parent.parentJoint,
-                        model.getFrameId(parent.name),
-                        placement,
-                        pin.FrameType.OP_FRAME,
-                    )
-                )
-            comps = o.strings("components")
-            if not comps or len(set(comps)) != len(comps) or any(c not in _AXES for c in comps):
-                raise o.error("components", f"got {comps!r}", expected="distinct axes among x, y, z")
-            kind = o.string("kind", "position", choices=["position", "orientation"])
-            ref = np.eye(3)
-            if "reference_rpy" in o:
-                if kind != "orientation":
-                    raise o.error("reference_rpy", "only orientation outputs have a reference")
-                ref = pin.rpy.rpyToMatrix(*o.vector("reference_rpy", size=3))
-            rel = o.string("relative_to") if "relative_to" in o else None
-            if rel is not None and not model.existFrame(rel):
-                raise UnknownNameError("frame", rel, frames, file=path, field=o.field("relative_to"))
-            outputs.append(
-                Output(
-                    oname,
-                    frame,
-                    model.getFrameId(frame),
-                    tuple(comps),
-                    kind,
-                    tuple(float(x) for x in ref.ravel()),
-                    rel,
-                    model.getFrameId(rel) if rel is not None else -1,
-                )
-            )
-        closures = _parse_closures(sec, model, plane, path)
+        spec = parse_system(data, path)
         system = cls(
-            model,
-            actuated,
-            passive,
-            outputs,
-            gravity=gravity,
-            plane=plane,
-            name=sec.string("name", path.parent.name),
-            source=path,
-            urdf=str(urdf),
-            package_dirs=package_dirs,
-            closures=closures,
+            spec.model,
+            spec.actuated,
+            spec.passive,
+            spec.outputs,
+            gravity=spec.gravity,
+            plane=spec.plane,
+            name=spec.name,
+            source=spec.source,
+            urdf=spec.urdf,
+            package_dirs=spec.package_dirs,
+            closures=spec.closures,
         )
-        system.locked = dict(locked)
+        system.locked = dict(spec.locked)
         return system
 
     # ------------------------------------------------------------ closures
@@ -863,87 +449,6 @@ class System:
         from ffplanner.model.closures import force_derivative
 
         return force_derivative(self, q, lam)
-
-
-def _locked_values(sec: Section, model: pin.Model, path: Path) -> dict[str, float]:
-    """``locked: {joint: value}`` [rad or m] of a system file, checked against ``model``."""
-    if sec.raw("locked", None) is None:
-        return {}
-    lsec = sec.section("locked")
-    joints = [model.names[i] for i in range(1, model.njoints)]
-    out: dict[str, float] = {}
-    for name in lsec.keys():
-        if name not in joints:
-            raise UnknownNameError("joint", name, joints, file=path, field=lsec.field(name))
-        jm = model.joints[model.getJointId(name)]
-        if jm.nv != 1:
-            raise lsec.error(
-                name,
-                f"joint '{name}' has {jm.nv} velocity coordinates",
-                expected="a 1-DOF joint (revolute, prismatic or continuous)",
-            )
-        value = lsec.number(name)
-        lo, hi = model.lowerPositionLimit[jm.idx_q], model.upperPositionLimit[jm.idx_q]
-        if (
-            jm.nq == 1
-            and np.isfinite(lo)
-            and np.isfinite(hi)
-            and lo < hi
-            and not lo - 1e-9 <= value <= hi + 1e-9
-        ):
-            raise lsec.error(
-                name, f"{value} is outside the joint's URDF limits", expected=f"a value in [{lo:g}, {hi:g}]"
-            )
-        out[name] = value
-    if len(out) == len(joints):
-        raise sec.error("locked", "every movable joint is locked", expected="at least one joint left free")
-    return out
-
-
-def lock_joints(model: pin.Model, locked: dict[str, float]) -> pin.Model:
-    """``model`` with the joints of ``locked`` (name → value [rad or m]) welded at their
-    value: Pinocchio's ``buildReducedModel``; their links stay as frames, so outputs
-    and meshes on them still work."""
-    q_ref = pin.neutral(model)
-    ids = []
-    for name, value in locked.items():
-        jm = model.joints[model.getJointId(name)]
-        ids.append(model.getJointId(name))
-        if jm.nq == 1:
-            q_ref[jm.idx_q] = value
-        else:  # continuous: (cos, sin)
-            q_ref[jm.idx_q : jm.idx_q + 2] = (math.cos(value), math.sin(value))
-    return pin.buildReducedModel(model, sorted(ids), q_ref)
-
-
-def _parse_closures(sec: Section, model: pin.Model, plane: str | None, path: Path) -> list:
-    from ffplanner.model.closures import KINDS, make_closure
-
-    raw = sec.raw("closures", [])
-    if raw is None:
-        return []
-    if not isinstance(raw, list):
-        raise sec.error("closures", f"got {raw!r}", expected="a list of {frames: [a, b], type: ...}")
-    frames = [f.name for f in model.frames]
-    out = []
-    for i, item in enumerate(raw):
-        c = Section(item, path, f"closures[{i}]")
-        c.check_keys(["name", "frames", "type"])
-        pair = c.strings("frames")
-        if len(pair) != 2 or pair[0] == pair[1]:
-            raise c.error("frames", f"got {pair!r}", expected="two different frame names")
-        for j, f in enumerate(pair):
-            if not model.existFrame(f):
-                raise UnknownNameError("frame", f, frames, file=path, field=f"closures[{i}].frames[{j}]")
-        kind = c.string("type", "planar_point" if plane else "point", choices=list(KINDS))
-        if kind == "planar_point" and plane is None:
-            raise c.error(
-                "type",
-                "a planar_point closure needs the system's 'plane'",
-                expected="plane: xy (or xz, yz) at the top of the system file",
-            )
-        out.append(make_closure(c.string("name", f"closure{i}"), model, pair[0], pair[1], kind, plane))
-    return out
 
 
 def load_system(

@@ -109,7 +109,7 @@ def apply_overlay(model, ov: Overlay):
         else:
             _log.warning("locked joint '%s' not in the model: drawn at its neutral value", j)
     if locked:
-        from ffplanner.model.system import lock_joints
+        from ffplanner.model.urdf_model import lock_joints
 
         model = lock_joints(model, locked)
     for o in ov.outputs.values():

@@ -1,0 +1,194 @@
+"""Output values and their derivatives from Pinocchio's kinematics: positions and
+orientations of frames, in the world or relative to another frame (:class:`Output`)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ffplanner.model.spec import Output
+
+
+class OutputKinematics:
+    """The outputs of one model, evaluated on its data (shared with the system).
+
+    ``slots`` lists, per output, its rows of ``y`` and, for world-frame positions, the
+    rows of the frame's translation (``None`` for the others, which go through
+    :meth:`value` and :meth:`jacobian`).
+    """
+
+    def __init__(self, model: pin.Model, data: pin.Data, outputs: list[Output]) -> None:
+        self.model, self.data, self.outputs = model, data, list(outputs)
+        self.nv = model.nv
+        self.ny = sum(o.size for o in self.outputs)
+        self.slots: list[tuple[Output, slice, np.ndarray | None]] = []
+        i = 0
+        for o in self.outputs:
+            self.slots.append((o, slice(i, i + o.size), np.array(o.rows) if o.plain else None))
+            i += o.size
+        #: for outputs that are all world-frame positions, what the batched node
+        #: evaluation needs (:meth:`_fast_position_setup`); ``None`` otherwise
+        self.fast_positions = self._fast_position_setup()
+
+    def fill(self, y: np.ndarray, J: np.ndarray) -> None:
+        """Write ``y`` (ny,) and ``∂y/∂q`` (ny, nv) from the data's joint Jacobians and
+        frame placements (computed by the caller)."""
+        model, data = self.model, self.data
+        for o, sl, rows in self.slots:
+            if rows is not None:  # world-frame position: straight from Pinocchio
+                y[sl] = data.oMf[o.frame_id].translation[rows]
+                J[sl] = pin.getFrameJacobian(model, data, o.frame_id, pin.LOCAL_WORLD_ALIGNED)[rows]
+            else:
+                y[sl] = self.value(o)
+                J[sl] = self.jacobian(o)
+
+    def kinematics(self, q: np.ndarray) -> None:
+        pin.forwardKinematics(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+
+    def value(self, o: Output) -> np.ndarray:
+        """One output's value from ``data.oMf`` (kinematics done)."""
+        M = self.data.oMf[o.frame_id]
+        if o.relative_to is not None:
+            M = self.data.oMf[o.relative_id].actInv(M)
+        if o.kind == "position":
+            return M.translation[o.rows]
+        return pin.log3(o.reference_matrix.T @ M.rotation)[o.rows]
+
+    def jacobian(self, o: Output) -> np.ndarray:
+        """One output's Jacobian (joint Jacobians and frame placements computed).
+
+        Orientation: ``y = log3(R_refᵀ R)``, ``∂y/∂q = Jlog3(R_refᵀ R) J_ω,local``.
+        """
+        if o.plain:
+            return pin.getFrameJacobian(self.model, self.data, o.frame_id, pin.LOCAL_WORLD_ALIGNED)[o.rows]
+        if o.relative_to is None:
+            E = o.reference_matrix.T @ self.data.oMf[o.frame_id].rotation
+            Jl = pin.getFrameJacobian(self.model, self.data, o.frame_id, pin.LOCAL)[3:]
+            return (pin.Jlog3(E) @ Jl)[o.rows]
+        Mr, Mf = self.data.oMf[o.relative_id], self.data.oMf[o.frame_id]
+        Rr = Mr.rotation
+        if o.kind == "position":
+            # d/dt R_rᵀ (p_f − p_r) = R_rᵀ (v_f − v_r) + [p]× ω_r,local
+            Jf = pin.getFrameJacobian(self.model, self.data, o.frame_id, pin.LOCAL_WORLD_ALIGNED)
+            Jr = pin.getFrameJacobian(self.model, self.data, o.relative_id, pin.LOCAL_WORLD_ALIGNED)
+            p = Rr.T @ (Mf.translation - Mr.translation)
+            return (Rr.T @ (Jf[:3] - Jr[:3]) + pin.skew(p) @ (Rr.T @ Jr[3:]))[o.rows]
+        # R = R_rᵀ R_f: body angular velocity ω_f,local − Rᵀ ω_r,local
+        R = Rr.T @ Mf.rotation
+        Jf = pin.getFrameJacobian(self.model, self.data, o.frame_id, pin.LOCAL)[3:]
+        Jr = pin.getFrameJacobian(self.model, self.data, o.relative_id, pin.LOCAL)[3:]
+        return (pin.Jlog3(o.reference_matrix.T @ R) @ (Jf - R.T @ Jr))[o.rows]
+
+    def output(self, q: np.ndarray) -> np.ndarray:
+        """Output vector ``y(q)`` [m for positions, rad for orientations], shape (ny,)."""
+        self.kinematics(q)
+        return np.concatenate([self.value(o) for o in self.outputs]) if self.outputs else np.zeros(0)
+
+    def output_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``y(q)`` and ``∂y/∂q`` (ny, nv) from one kinematics pass."""
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+        y = np.empty(self.ny)
+        J = np.empty((self.ny, self.nv))
+        self.fill(y, J)
+        return y, J
+
+    def second_derivatives(
+        self, q: np.ndarray, v: np.ndarray, w: np.ndarray, step: float = 1e-6
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``∂(J_y(q) v)/∂q`` (ny, nv) and ``Σ_i w_i ∂²y_i/∂q²`` (nv, nv) from one
+        kinematic-Hessian pass (the stabilized servo rows need both); orientation and
+        relative rows by central differences of their analytic Jacobian."""
+        model, data = self.model, self.data
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        pin.computeJointKinematicHessians(model, data, q)
+        dJv = np.zeros((self.ny, self.nv))
+        H = np.zeros((self.nv, self.nv))
+        rot_rows: list[int] = []
+        i = 0
+        for o in self.outputs:
+            if not o.plain:
+                rot_rows.extend(range(i, i + o.size))
+                i += o.size
+                continue
+            Hk = pin.getFrameKinematicHessian(model, data, o.frame_id, pin.LOCAL_WORLD_ALIGNED)
+            Hk = Hk.ravel(order="C").reshape((6, self.nv, self.nv), order="F")
+            for r in o.rows:  # Hk[r, j, k] = ∂J[r, j]/∂q_k
+                dJv[i] = v @ Hk[r]
+                H += w[i] * Hk[r]
+                i += 1
+        if rot_rows:
+            rows = np.array(rot_rows)
+            for j in range(self.nv):
+                e = np.zeros(self.nv)
+                e[j] = step
+                dJ = (
+                    self.output_and_jacobian(pin.integrate(model, q, e))[1]
+                    - self.output_and_jacobian(pin.integrate(model, q, -e))[1]
+                )[rows] / (2 * step)
+                dJv[rows, j] = dJ @ v
+                H[:, j] += w[rows] @ dJ
+        return dJv, 0.5 * (H + H.T)
+
+    def velocity_drift(self, q: np.ndarray, v: np.ndarray, step: float = 1e-6) -> np.ndarray:
+        """``J̇ v`` for the outputs (acceleration of ``y`` at ``qdd = 0``), shape (ny,)
+        [m/s² or rad/s²]. Orientation rows: ``d/dt(Jlog3) ω + Jlog3 ω̇``, the first
+        term by a central difference along ``v``."""
+        pin.forwardKinematics(self.model, self.data, q, v, np.zeros(self.nv))
+        pin.updateFramePlacements(self.model, self.data)
+        out = []
+        rot = []
+        generic = []
+        for o in self.outputs:
+            if o.plain:
+                acc = pin.getFrameClassicalAcceleration(
+                    self.model, self.data, o.frame_id, pin.LOCAL_WORLD_ALIGNED
+                )
+                out.append(acc.linear[o.rows])
+            elif o.relative_to is not None:  # d/dt(J) v by a central difference along v
+                out.append(np.zeros(o.size))
+                generic.append((len(out) - 1, o))
+            else:
+                E = o.reference_matrix.T @ self.data.oMf[o.frame_id].rotation
+                om = pin.getFrameVelocity(self.model, self.data, o.frame_id, pin.LOCAL).angular
+                al = pin.getFrameAcceleration(self.model, self.data, o.frame_id, pin.LOCAL).angular
+                out.append((pin.Jlog3(E) @ al)[o.rows])
+                rot.append((len(out) - 1, o, om.copy()))
+        for idx, o, om in rot:
+            jl = []
+            for sgn in (1.0, -1.0):
+                qs = pin.integrate(self.model, q, sgn * step * v)
+                self.kinematics(qs)
+                jl.append(pin.Jlog3(o.reference_matrix.T @ self.data.oMf[o.frame_id].rotation))
+            out[idx] = out[idx] + (((jl[0] - jl[1]) / (2 * step)) @ om)[o.rows]
+        for idx, o in generic:
+            jv = []
+            for sgn in (1.0, -1.0):
+                pin.computeJointJacobians(self.model, self.data, pin.integrate(self.model, q, sgn * step * v))
+                pin.updateFramePlacements(self.model, self.data)
+                jv.append(self.jacobian(o) @ v)
+            out[idx] = (jv[0] - jv[1]) / (2 * step)
+        return np.concatenate(out) if out else np.zeros(0)
+
+    def _fast_position_setup(self) -> tuple | None:
+        """For outputs that are all world-frame positions: per output, the parent joint
+        (index into a list of distinct joints), the frame's offset in that joint's frame
+        and the velocity columns of the joint's support (``None`` otherwise)."""
+        if not self.outputs or any(rows is None for _, _, rows in self.slots):
+            return None
+        joints: list[int] = []
+        per_output = []
+        for o, sl, rows in self.slots:
+            frame = self.model.frames[o.frame_id]
+            j = int(frame.parentJoint)
+            if j not in joints:
+                joints.append(j)
+            support = np.zeros(self.nv, dtype=bool)
+            for sj in self.model.supports[j]:
+                if sj > 0:
+                    jm = self.model.joints[sj]
+                    support[jm.idx_v : jm.idx_v + jm.nv] = True
+            per_output.append((joints.index(j), frame.placement.translation.copy(), support, sl, rows))
+        return joints, per_output
