@@ -33,6 +33,6 @@ def serial_run_dir(tmp_path_factory):
 @pytest.fixture(scope="session")
 def serial_run(serial_run_dir) -> ffplanner.Result:
     """The serial reference run as read back from its folder (what ``view``/``plot`` see)."""
-    from ffplanner.viz.playback import load_run
+    from ffplanner.viz.run_model import load_run
 
     return load_run(serial_run_dir)

@@ -401,7 +401,8 @@ def test_view_server_refuses_foreign_host_and_origin(hostile_run):
     from tornado.httpclient import HTTPRequest
     from tornado.websocket import websocket_connect
 
-    from ffplanner.viz.playback import PlaybackServer, load_run
+    from ffplanner.viz.run_model import load_run
+    from ffplanner.viz.server import PlaybackServer
 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

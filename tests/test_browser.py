@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ffplanner.viz.playback import load_run
+from ffplanner.viz.run_model import load_run
 
 # a slow module: left out of the fast subset (pytest -m "not slow")
 pytestmark = pytest.mark.slow
@@ -267,7 +267,8 @@ def test_meshed_robot_shows_desired_and_achieved_markers_at_the_tool(tmp_path):
     from test_playback_outputs import guess_result  # tests/ is on the path (conftest)
 
     import ffplanner
-    from ffplanner.viz.playback import build_scene, camera_view, offline_visualizer, write_playback_html
+    from ffplanner.viz.page import offline_visualizer, write_playback_html
+    from ffplanner.viz.scene import build_scene, camera_view
 
     root = Path(__file__).resolve().parents[1]
     task = ffplanner.load_task(root / "robots" / "ur5_static" / "task.yaml").override(tol=0)

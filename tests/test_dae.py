@@ -236,7 +236,7 @@ def test_viewer_places_absolute_bodies_like_minimal_kinematics(serial_absolute):
     joint frame where forward kinematics of the joint coordinates puts it."""
     import pinocchio as pin
 
-    from ffplanner.viz.playback import joint_placements
+    from ffplanner.viz.run_model import joint_placements
 
     r = serial_absolute
     model = pin.buildModelFromUrdf(r.meta["urdf"])

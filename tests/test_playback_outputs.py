@@ -24,14 +24,9 @@ from ffplanner.solvers.sqp import Status
 from ffplanner.transcription.guess import rigid_guess
 from ffplanner.transcription.nlp import transcribe
 from ffplanner.viz.outputs import output_markers, overlay
-from ffplanner.viz.playback import (
-    build_scene,
-    camera_view,
-    joint_placements,
-    offline_visualizer,
-    playback_html,
-    robot_models,
-)
+from ffplanner.viz.page import offline_visualizer, playback_html
+from ffplanner.viz.run_model import joint_placements, robot_models
+from ffplanner.viz.scene import build_scene, camera_view
 
 # a slow module: left out of the fast subset (pytest -m "not slow")
 pytestmark = pytest.mark.slow

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
-import math
 import os
 import re
 import signal
@@ -20,18 +19,10 @@ from _viz_helpers import animation_tracks, decode, free_port, port_is_free
 
 from ffplanner import FFPlannerError
 from ffplanner.cli import main
-from ffplanner.viz.playback import (
-    FPS,
-    PlaybackServer,
-    frame_positions,
-    joint_placements,
-    load_run,
-    offline_visualizer,
-    output_paths,
-    progress,
-    robot_models,
-    write_playback_html,
-)
+from ffplanner.viz.page import offline_visualizer, write_playback_html
+from ffplanner.viz.run_model import frame_positions, joint_placements, load_run, output_paths, robot_models
+from ffplanner.viz.scene import FPS
+from ffplanner.viz.server import PlaybackServer
 
 T_END = 2.0  # serial reference horizon [s]
 
@@ -39,7 +30,7 @@ T_END = 2.0  # serial reference horizon [s]
 @pytest.fixture(scope="module")
 def scene_commands(serial_run):
     vis = offline_visualizer()
-    from ffplanner.viz.playback import build_scene
+    from ffplanner.viz.scene import build_scene
 
     build_scene(vis, serial_run)
     return decode(vis.window.messages())
@@ -117,7 +108,7 @@ def test_scene_has_urdf_visuals_lines_and_whole_horizon_animation(serial_run, sc
 
 
 def test_urdf_without_visuals_gets_link_geometry(serial_run, tmp_path):
-    from ffplanner.viz.playback import build_scene
+    from ffplanner.viz.scene import build_scene
 
     text = Path(serial_run.meta["urdf"]).read_text()
     bare = tmp_path / "bare.urdf"
@@ -135,7 +126,7 @@ def test_urdf_without_visuals_gets_link_geometry(serial_run, tmp_path):
 
 
 def test_loop_closures_are_drawn_at_both_frames(serial_run):
-    from ffplanner.viz.playback import build_scene
+    from ffplanner.viz.scene import build_scene
 
     # a closure between two frames that coincide (joint3 frame and arm3 body): markers coincide
     res = dataclasses.replace(
@@ -287,9 +278,3 @@ def test_view_command_serves_until_interrupted(serial_run_dir):
     while not port_is_free(port) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert port_is_free(port)
-
-
-# --------------------------------------------------------------------------- progress
-def test_progress_yields_every_item():
-    items = [math.pi * i for i in range(7)]
-    assert list(progress(items, desc="test", total=len(items))) == items

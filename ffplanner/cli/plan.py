@@ -85,9 +85,9 @@ def run_extras(plots: bool, playback: bool):
                 write_plots(folder, result)
         if playback:
             try:
-                from ffplanner.viz.playback import write_playback_html
+                from ffplanner.viz.page import write_playback_html
             except ImportError:
-                _log.warning("playback skipped: ffplanner.viz.playback is not available")
+                _log.warning("playback skipped: ffplanner.viz.page is not available")
             else:
                 write_playback_html(folder / "playback.html", result)
 

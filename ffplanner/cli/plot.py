@@ -24,8 +24,8 @@ def register(sub) -> None:
 def run(args) -> int:
     from ffplanner.errors import FFPlannerError
     from ffplanner.run.runfolder import check_replaceable, check_target, io_error, write_marker
-    from ffplanner.viz.playback import load_run
     from ffplanner.viz.plots import FIGURES, plot_runs
+    from ffplanner.viz.run_model import load_run
 
     results = [load_run(d) for d in args.run_dirs]
     labels = args.labels or [Path(d).resolve().name for d in args.run_dirs]

@@ -34,7 +34,9 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ffplanner.viz.playback import PlaybackServer, load_run, write_playback_html
+    from ffplanner.viz.page import write_playback_html
+    from ffplanner.viz.run_model import load_run
+    from ffplanner.viz.server import PlaybackServer
 
     if args.html:  # before the work: never replace a file ffplanner did not write
         from ffplanner.run.runfolder import check_replaceable

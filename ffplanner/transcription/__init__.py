@@ -1,2 +1,1 @@
-"""The generalized-α transcription of the problem into one sparse NLP, and its initial guess.
-"""
+"""The generalized-α transcription of the problem into one sparse NLP, and its initial guess."""
