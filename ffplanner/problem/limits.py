@@ -230,9 +230,10 @@ def inequality_rows(nlp, limits: Limits | None) -> InequalityRows:
     the tangent step (the QP) and ``C_store`` over the stored iterate (bounded values;
     they differ when ``nq ≠ nv``). Position bounds exist for 1-DOF joints with ``nq = 1``
     only, so every bounded value is linear in the stored iterate."""
-    n = nlp.n
+    layout = nlp.layout
+    n = layout.n
     empty = InequalityRows(
-        sp.csc_matrix((0, n)), np.zeros(0), np.zeros(0), C_store=sp.csc_matrix((0, nlp.n_store))
+        sp.csc_matrix((0, n)), np.zeros(0), np.zeros(0), C_store=sp.csc_matrix((0, layout.n_store))
     )
     if limits is None or limits.empty:
         return empty
@@ -250,19 +251,19 @@ def inequality_rows(nlp, limits: Limits | None) -> InequalityRows:
             jm = model.joints[model.getJointId(b.name)]
             idx = jm.idx_v
             sidx = jm.idx_q if b.kind == "position" else jm.idx_v
-        nodes = np.arange(nlp.N)
+        nodes = np.arange(layout.N)
         if b.during is not None:
             tol = 1e-9 * max(1.0, float(nlp.t[-1]))
             nodes = nodes[(nlp.t >= b.during[0] - tol) & (nlp.t <= b.during[1] + tol)]
-        cols.append(nlp.cols(block, idx + 1)[nodes, idx])
-        scols.append(nodes * nlp.nxs + nlp.soff[block] + sidx)
+        cols.append(layout.cols(block, idx + 1)[nodes, idx])
+        scols.append(layout.store_cols(block, sidx + 1)[nodes, sidx])
         lo.append(np.full(len(nodes), b.lower))
         hi.append(np.full(len(nodes), b.upper))
         labels += [(b.kind, b.name, int(k)) for k in nodes]
     colv = np.concatenate(cols)
     m = len(colv)
     C = sp.csc_matrix((np.ones(m), (np.arange(m), colv)), shape=(m, n))
-    C_store = sp.csc_matrix((np.ones(m), (np.arange(m), np.concatenate(scols))), shape=(m, nlp.n_store))
+    C_store = sp.csc_matrix((np.ones(m), (np.arange(m), np.concatenate(scols))), shape=(m, layout.n_store))
     # ProxSuite wants finite numbers; ±1e20 acts as "no bound"
     lower = np.maximum(np.concatenate(lo), -1e20)
     upper = np.minimum(np.concatenate(hi), 1e20)

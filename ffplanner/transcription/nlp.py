@@ -20,7 +20,10 @@ constraints. It removes most of the node-to-node oscillation of ``u`` where the
 prescribed motion is not smooth (the jerk jumps of the quintic law).
 
 The sparsity patterns of the constraint Jacobian and of the Lagrangian Hessian are
-built once (:class:`NLP`); each evaluation only fills value arrays.
+built once (:class:`NLP`); each evaluation only fills value arrays. The rows are
+evaluated block by block (dynamics and closures, servo constraints, the scheme's rows)
+and the objective by its own object; :mod:`~ffplanner.transcription.layout` says where
+the unknowns and rows are.
 """
 
 from __future__ import annotations
@@ -29,11 +32,17 @@ import logging
 from dataclasses import dataclass, field
 
 import numpy as np
-import pinocchio as pin
 import scipy.sparse as sp
 
 from ffplanner.analysis.zero_dynamics import HorizonAdvice
 from ffplanner.errors import ConfigError
+from ffplanner.transcription.cost import Cost
+from ffplanner.transcription.data import NLPData
+from ffplanner.transcription.layout import NodeLayout, RowLayout
+from ffplanner.transcription.pattern import Pattern
+from ffplanner.transcription.rows_dynamics import DynamicsRows
+from ffplanner.transcription.rows_scheme import SchemeRows
+from ffplanner.transcription.rows_servo import ServoRows
 from ffplanner.transcription.scheme import GeneralizedAlpha
 
 _log = logging.getLogger(__name__)
@@ -94,46 +103,17 @@ class TranscriptionOptions:
             )
 
 
-class _Pattern:
-    """A fixed sparsity pattern assembled from blocks; values are filled per evaluation."""
-
-    def __init__(self, shape: tuple[int, int]) -> None:
-        self.shape = shape
-        self._rows: list[np.ndarray] = []
-        self._cols: list[np.ndarray] = []
-        self.slices: dict[str, slice] = {}
-        self.nnz = 0
-
-    def add(self, name: str, rows: np.ndarray, cols: np.ndarray) -> None:
-        rows, cols = np.broadcast_arrays(rows, cols)
-        self._rows.append(rows.ravel())
-        self._cols.append(cols.ravel())
-        self.slices[name] = slice(self.nnz, self.nnz + rows.size)
-        self.nnz += rows.size
-
-    def finalize(self) -> None:
-        rows = np.concatenate(self._rows).astype(np.int64)
-        cols = np.concatenate(self._cols).astype(np.int64)
-        key = cols * self.shape[0] + rows
-        if len(np.unique(key)) != len(key):
-            raise RuntimeError("duplicate entries in a sparsity pattern")
-        self.order = np.lexsort((rows, cols))
-        self.indices = rows[self.order].astype(np.int32)
-        counts = np.bincount(cols, minlength=self.shape[1])
-        self.indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
-        self.rows, self.cols = rows, cols
-        self.data = np.zeros(self.nnz)
-
-    def matrix(self) -> sp.csc_matrix:
-        return sp.csc_matrix((self.data[self.order], self.indices, self.indptr), shape=self.shape)
-
-
 class NLP:
     """The transcribed problem: ``min f(x)  s.t.  c(x) = 0,  l ≤ C x ≤ u``.
 
     Build it with :func:`transcribe`. The iterate ``x`` is a flat vector of length
     ``n_store`` (``q`` with ``nq`` entries per node); steps ``d`` have length ``n``
-    (tangent coordinates). For Euclidean models both coincide.
+    (tangent coordinates). For Euclidean models both coincide. :attr:`layout` says
+    where each node's unknowns are, :attr:`rows` where each block's rows are; the
+    rows themselves are evaluated block by block (:mod:`~ffplanner.transcription.rows_dynamics`,
+    :mod:`~ffplanner.transcription.rows_servo`, :mod:`~ffplanner.transcription.rows_scheme`)
+    and the objective by :class:`~ffplanner.transcription.cost.Cost`; evaluations write
+    into an :class:`~ffplanner.transcription.data.NLPData` (:meth:`create_data`).
     """
 
     def __init__(self, problem, options: TranscriptionOptions) -> None:
@@ -145,9 +125,6 @@ class NLP:
         self.t = hz.times
         self.hk = np.diff(self.t)  # the step of every interval [s] (non-uniform grids)
         self.h = hz.step  # the mean step [s] (the step of a uniform grid)
-        # weight of node k in the regularization sums ε Σ h ‖·‖²: its interval's step,
-        # the last node that of the last interval
-        self.reg_weight = np.append(self.hk, self.hk[-1])
         # γ of every interval: constant on uniform grids, adapted where the step changes
         self.gamma_k = options.scheme.gammas(self.hk)
         self.y_des, self.yd_des, self.ydd_des = problem.reference(self.t)
@@ -161,41 +138,35 @@ class NLP:
             check_counts(sys)
         self.nq, self.nv, self.m, self.nu, self.ny = nq, nv, m, nu, ny
         self.stabilized = options.stabilized
-        nn = ny if self.stabilized else 0  # GGL multipliers ν per node
-        self.nnu = nn
-        self.nx = 4 * nv + m + nu + nn  # tangent size per node
-        self.nxs = nq + 3 * nv + m + nu + nn  # stored size per node
-        self.n = N * self.nx
-        self.n_store = N * self.nxs
+        self.nnu = ny if self.stabilized else 0  # GGL multipliers ν per node
         self.euclidean = sys.is_euclidean
-        # column offsets (tangent) and storage offsets within a node
-        self.off = {
-            "q": 0,
-            "v": nv,
-            "qdd": 2 * nv,
-            "a": 3 * nv,
-            "lam": 4 * nv,
-            "u": 4 * nv + m,
-            "nu": 4 * nv + m + nu,
-        }
-        self.soff = {
-            "q": 0,
-            "v": nq,
-            "qdd": nq + nv,
-            "a": nq + 2 * nv,
-            "lam": nq + 3 * nv,
-            "u": nq + 3 * nv + m,
-            "nu": nq + 3 * nv + m + nu,
-        }
+        self.layout = NodeLayout(N, nq, nv, m, nu, self.nnu, self.euclidean, sys.model)
+        self.nx, self.nxs = self.layout.nx, self.layout.nxs
+        self.n, self.n_store = self.layout.n, self.layout.n_store
         # coordinates without inertia (the joint coordinates of the absolute formulation):
         # their generalized-alpha velocity/acceleration modes are seen by nothing else
         self.massless = np.asarray(getattr(sys, "massless_v", []), dtype=int)
         # the zero-dynamics advice on the pre/post-actuation, set by the planner
         self.horizon_advice: HorizonAdvice | None = None
-        self._objective_setup()
+        self.cost = Cost(
+            sys,
+            problem.objectives,
+            self.layout,
+            self.hk,
+            options.control_regularization,
+            options.multiplier_regularization,
+            self.massless,
+        )
         self._rows_setup()
+        self.dynamics = DynamicsRows(sys, self.layout, self.rows, self.stabilized)
+        self.servo = ServoRows(sys, self.layout, self.rows, self.y_des, self.yd_des, self.stabilized)
+        self.scheme_rows = SchemeRows(
+            sys, self.layout, self.rows, options.scheme, self.hk, self.gamma_k, self.rest_v, self.stabilized
+        )
         self._jacobian_setup()
-        self._hessian_setup()
+        self._hess: dict[str, Pattern] = {}
+        self.hess = self._hessian_pattern(options.hessian)
+        self.data = self.create_data()
         from ffplanner.problem.limits import inequality_rows
 
         self.inequalities = inequality_rows(self, getattr(problem, "limits", None))
@@ -205,159 +176,81 @@ class NLP:
         self.lower = self.inequalities.lower
         self.upper = self.inequalities.upper
 
+    # ------------------------------------------------------------- layout
     @property
     def var_node(self) -> np.ndarray:
         """Node index of every tangent variable, shape (n,)."""
-        return np.repeat(np.arange(self.N), self.nx)
+        return self.layout.var_node
 
     @property
     def row_node(self) -> np.ndarray:
         """Node index of every equality row, shape (n_eq,) (interval k → node k)."""
-        rn = np.empty(self.n_eq, dtype=np.int64)
-        if "start" in self.row:
-            rn[self.row["start"]] = 0
-        rn[self.row["dyn"]] = np.repeat(np.arange(self.N), self.nv)
-        rn[self.row["servo"]] = np.repeat(np.arange(self.N), self.ny)
-        if "clos" in self.row:
-            rn[self.row["clos"]] = np.repeat(np.arange(self.N), self.m)
-        rn[self.row["ga"]] = np.repeat(np.arange(self.N - 1), 3 * self.nv)
-        if self.stabilized:
-            rn[self.row["servo_v"]] = np.repeat(np.arange(self.N), self.ny)
-            rn[self.row["start_nu"]] = 0
-        if "start_clos" in self.row:
-            rn[self.row["start_clos"]] = 0
-        if "rest_start" in self.row:
-            rn[self.row["rest_start"]] = 0
-        if "rest_end" in self.row:
-            rn[self.row["rest_end"]] = self.N - 1
-        return rn
-
-    # ------------------------------------------------------------- layout
-    def cols(self, block: str, size: int) -> np.ndarray:
-        """Column indices (N, size) of a block in every node."""
-        return np.arange(self.N)[:, None] * self.nx + self.off[block] + np.arange(size)[None, :]
+        return self.rows.node
 
     def split(self, x: np.ndarray) -> dict[str, np.ndarray]:
         """Views ``q (N, nq), v, qdd, a (N, nv), lam (N, m), u (N, nu), nu (N, ny or 0)``
-        into ``x``."""
-        X = x.reshape(self.N, self.nxs)
-        s = self.soff
-        return {
-            "q": X[:, s["q"] : s["v"]],
-            "v": X[:, s["v"] : s["qdd"]],
-            "qdd": X[:, s["qdd"] : s["a"]],
-            "a": X[:, s["a"] : s["lam"]],
-            "lam": X[:, s["lam"] : s["u"]],
-            "u": X[:, s["u"] : s["nu"]],
-            "nu": X[:, s["nu"] :],
-        }
+        into ``x`` (:meth:`NodeLayout.split`)."""
+        return self.layout.split(x)
 
     def join(self, q, v, qdd, a, lam, u, nu=None) -> np.ndarray:
         """Flat iterate from the per-node arrays (``nu`` zero when not given)."""
-        if nu is None:
-            nu = np.zeros((self.N, self.nnu))
-        return np.hstack([q, v, qdd, a, lam, u, nu]).ravel().copy()
+        return self.layout.join(q, v, qdd, a, lam, u, nu)
 
     def retract(self, x: np.ndarray, d: np.ndarray, alpha: float = 1.0) -> np.ndarray:
         """``x ⊕ α d``: additive except for ``q``, which is integrated on the configuration manifold."""
-        if self.euclidean:
-            return x + alpha * d
-        X = x.reshape(self.N, self.nxs).copy()
-        Dm = d.reshape(self.N, self.nx)
-        nq, nv = self.nq, self.nv
-        for k in range(self.N):
-            X[k, :nq] = pin.integrate(self.system.model, X[k, :nq], alpha * Dm[k, :nv])
-        X[:, nq:] += alpha * Dm[:, nv:]
-        return X.ravel()
+        return self.layout.retract(x, d, alpha)
+
+    def create_data(self) -> NLPData:
+        """Fresh evaluation buffers (the NLP's own calls use :attr:`data`)."""
+        return NLPData.allocate(self.N, self.nv, self.ny, self.m, self.stabilized, self.jac.data)
 
     # ---------------------------------------------------------- objective
-    def _objective_setup(self) -> None:
-        sys = self.system
-        wq = np.zeros(self.nv)
-        wu = np.zeros(self.nu)
-        for term in self.problem.objectives:
-            for block, idx, w in term.weights(sys):
-                (wq if block == "q" else wu)[idx] += w
-        self.wq, self.wu = wq, wu
-        # Eq. (11): Σ_{k=1}^{N-1} h_k L(x_k) (each node weighted by the interval it starts)
-        self.node_weight = np.append(self.hk, 0.0)
+    @property
+    def wq(self) -> np.ndarray:
+        """The objective's weights of the squared elastic displacements (nv,)."""
+        return self.cost.wq
 
-    def _displacement(self, q: np.ndarray) -> np.ndarray:
-        if self.euclidean:
-            return q - self.system.q_rest
-        return np.array([self.system.elastic_displacement(qk) for qk in q])
+    @property
+    def wu(self) -> np.ndarray:
+        """The objective's weights of the squared controls (nu,)."""
+        return self.cost.wu
+
+    @property
+    def node_weight(self) -> np.ndarray:
+        """Quadrature weight of each node in Eq. (11) [s], shape (N,)."""
+        return self.cost.node_weight
+
+    @property
+    def reg_weight(self) -> np.ndarray:
+        """Weight of each node in the regularization sums [s], shape (N,)."""
+        return self.cost.reg_weight
 
     def objective(self, x: np.ndarray, regularized: bool = True) -> float:
         """``J = Σ_{k<N} h (Σ w_q e² + Σ w_u u²)`` [+ ``ε Σ h ‖u‖²`` when ``regularized``]."""
-        z = self.split(x)
-        e = self._displacement(z["q"])
-        w = self.reg_weight
-        reg = (
-            self.options.multiplier_regularization * float(w @ np.sum(z["lam"] ** 2, axis=1))
-            + self.options.control_regularization * float(w @ np.sum(z["qdd"][:, self.massless] ** 2, axis=1))
-            if regularized
-            else 0.0
-        )
-        return (
-            float(self.node_weight @ ((e**2) @ self.wq) + np.sum(self._u_weights(regularized) * z["u"] ** 2))
-            + reg
-        )
-
-    def _u_weights(self, regularized: bool = True) -> np.ndarray:
-        """Weights of ``u²`` per node (N, nu): the objective's, on nodes ``k < N`` (Eq. 11),
-        plus the regularization ``ε h`` on every node (``u_N`` included, so no control
-        is left without curvature)."""
-        W = self.node_weight[:, None] * self.wu[None, :]
-        if regularized:
-            W = W + self.reg_weight[:, None] * self.options.control_regularization
-        return W
+        return self.cost.value(self.split(x), regularized)
 
     def objective_gradient(self, x: np.ndarray) -> np.ndarray:
-        z = self.split(x)
-        e = self._displacement(z["q"])
-        G = np.zeros((self.N, self.nx))
-        G[:, : self.nv] = 2 * self.node_weight[:, None] * self.wq[None, :] * e
-        G[:, self.off["u"] : self.off["nu"]] = 2 * self._u_weights() * z["u"]
-        if len(self.massless):  # ε Σ h qdd² on massless coordinates (their modes)
-            G[:, self.off["qdd"] + self.massless] = (
-                2
-                * self.reg_weight[:, None]
-                * self.options.control_regularization
-                * z["qdd"][:, self.massless]
-            )
-        if self.m:  # ε Σ h ‖λ‖²: the multipliers' spurious modes get curvature too
-            G[:, self.off["lam"] : self.off["u"]] = (
-                2 * self.reg_weight[:, None] * self.options.multiplier_regularization * z["lam"]
-            )
-        return G.ravel()
+        """``∇f(x)`` over the tangent unknowns, shape (n,)."""
+        return self.cost.gradient(self.split(x))
 
     # -------------------------------------------------------- constraints
     def _rows_setup(self) -> None:
-        N, nv, ny = self.N, self.nv, self.ny
-        r = 0
-        self.row = {}
+        N, nv, ny, m = self.N, self.nv, self.ny, self.m
+        R = RowLayout(N)
         if self.options.consistent_start:
-            self.row["start"] = slice(r, r + nv)
-            r += nv
-        self.row["dyn"] = slice(r, r + N * nv)
-        r += N * nv
-        self.row["servo"] = slice(r, r + N * ny)
-        r += N * ny
-        if self.m:  # loop closures Φ(q_k) = 0, Eq. (2)
-            self.row["clos"] = slice(r, r + N * self.m)
-            r += N * self.m
-        self.row["ga"] = slice(r, r + (N - 1) * 3 * nv)
-        r += (N - 1) * 3 * nv
+            R.add("start", "first", nv)
+        R.add("dyn", "node", nv)
+        R.add("servo", "node", ny)
+        if m:  # loop closures Φ(q_k) = 0, Eq. (2)
+            R.add("clos", "node", m)
+        R.add("ga", "interval", 3 * nv)
         if self.stabilized:  # J_y(q_k) v_k = ẏ_d(t_k), and ν_1 = 0 (no update uses it)
-            self.row["servo_v"] = slice(r, r + N * ny)
-            r += N * ny
-            self.row["start_nu"] = slice(r, r + ny)
-            r += ny
-        if self.m and self.options.consistent_start:
+            R.add("servo_v", "node", ny)
+            R.add("start_nu", "first", ny)
+        if m and self.options.consistent_start:
             # consistent DAE start: the velocity-level closure B(q_1) v_1 = 0 (without it
             # the generalized-alpha velocities drift off the constraint at O(h))
-            self.row["start_clos"] = slice(r, r + self.m)
-            r += self.m
+            R.add("start_clos", "first", m)
         rest = getattr(self.problem, "rest", None)
         # rest rows: the velocities of the coordinates in self.rest_v vanish at node 1 / N
         self.rest_v = (
@@ -365,249 +258,75 @@ class NLP:
             if rest is None or rest.coordinates == "all"
             else np.asarray(self.system.passive_v, dtype=int)
         )
-        nr = len(self.rest_v)
         if rest is not None and rest.start:
-            self.row["rest_start"] = slice(r, r + nr)
-            r += nr
+            R.add("rest_start", "first", len(self.rest_v))
         if rest is not None and rest.end:
-            self.row["rest_end"] = slice(r, r + nr)
-            r += nr
-        self.n_eq = r
-
-    def constraints(self, x: np.ndarray) -> np.ndarray:
-        """The equality-constraint vector ``c(x)``, shape (n_eq,)."""
-        return self._evaluate(x, jacobian=False)[0]
-
-    def _evaluate(self, x: np.ndarray, jacobian: bool):
-        sys = self.system
-        z = self.split(x)
-        N, nv = self.N, self.nv
-        c = np.empty(self.n_eq)
-        if self.options.consistent_start:
-            c[self.row["start"]] = z["a"][0] - z["qdd"][0]
-        R = np.empty((N, nv))
-        Y = np.empty((N, self.ny))
-        if jacobian or self.stabilized:
-            Jy = np.empty((N, self.ny, nv))
-        if jacobian:
-            dq = np.empty((N, nv, nv))
-            dv = np.empty((N, nv, nv))
-            Mm = np.empty((N, nv, nv))
-        m = self.m
-        if m:
-            PHI = np.empty((N, m))
-            BT = np.empty((N, nv, m))
-        # the System's batch evaluation: Pinocchio node by node, springs/dampers/inputs
-        # vectorized (other systems, e.g. the absolute formulation, go node by node)
-        batch = jacobian and hasattr(sys, "evaluate_nodes")
-        if batch:
-            sys.evaluate_nodes(z["q"], z["v"], z["qdd"], z["u"], R, dq, dv, Mm, Y, Jy)
-        for k in range(N) if (m or not batch) else ():
-            qk, vk, ak = z["q"][k], z["v"][k], z["qdd"][k]
-            if not batch:
-                R[k] = sys.dynamics(qk, vk, ak, z["u"][k])
-                if jacobian or self.stabilized:
-                    Y[k], Jy[k] = sys.output_and_jacobian(qk)
-                else:
-                    Y[k] = sys.output(qk)
-                if jacobian:
-                    dq[k], dv[k], Mm[k] = sys.dynamics_derivatives(qk, vk, ak)
-            if m:  # + Bᵀ λ in the dynamics, Eq. (1)
-                PHI[k], Bk = sys.closure(qk)
-                BT[k] = Bk.T
-                R[k] += BT[k] @ z["lam"][k]
-                if jacobian:
-                    dq[k] += sys.closure_force_derivative(qk, z["lam"][k])
-        if m:
-            c[self.row["clos"]] = PHI.ravel()
-            if "start_clos" in self.row:
-                c[self.row["start_clos"]] = BT[0].T @ z["v"][0]
-        c[self.row["dyn"]] = R.ravel()
-        c[self.row["servo"]] = (Y - self.y_des).ravel()
-        ggl = None
-        if self.stabilized:
-            nu_ = z["nu"]
-            c[self.row["servo_v"]] = (np.einsum("kij,kj->ki", Jy, z["v"]) - self.yd_des).ravel()
-            c[self.row["start_nu"]] = nu_[0]
-            ggl = np.einsum("kij,ki->kj", Jy[1:], nu_[1:])  # J_y(q_{k+1})ᵀ ν_{k+1}
-        c[self.row["ga"]] = self._ga_residual(z, ggl).ravel()
-        if "rest_start" in self.row:
-            c[self.row["rest_start"]] = z["v"][0, self.rest_v]
-        if "rest_end" in self.row:
-            c[self.row["rest_end"]] = z["v"][-1, self.rest_v]
-        if not jacobian:
-            return c, None
-        P = self.jac
-        P.data[P.slices["dyn_q"]] = dq.ravel()
-        P.data[P.slices["dyn_v"]] = dv.ravel()
-        P.data[P.slices["dyn_qdd"]] = Mm.ravel()
-        P.data[P.slices["servo_q"]] = Jy.ravel()
-        if m:
-            P.data[P.slices["dyn_lam"]] = BT.ravel()
-            P.data[P.slices["clos_q"]] = BT.transpose(0, 2, 1).ravel()
-            if "start_clos" in self.row:
-                # ∂(B v)/∂q: row i is (∇²Φ_i v)ᵀ
-                q0, v0 = z["q"][0], z["v"][0]
-                eye = np.eye(m)
-                dBv = np.array([sys.closure_force_derivative(q0, eye[i]) @ v0 for i in range(m)])
-                P.data[P.slices["start_clos_v"]] = BT[0].T.ravel()
-                P.data[P.slices["start_clos_q"]] = dBv.ravel()
-        if self.stabilized:
-            dJv = np.empty((N, self.ny, nv))
-            Hnu = np.empty((N, nv, nv))
-            for k in range(N):
-                dJv[k], Hnu[k] = _output_second_derivatives(sys, z["q"][k], z["v"][k], z["nu"][k])
-            P.data[P.slices["servo_v_v"]] = Jy.ravel()
-            P.data[P.slices["servo_v_q"]] = dJv.ravel()
-            P.data[P.slices["ga_q_nu1"]] = (-Jy[1:].transpose(0, 2, 1)).ravel()
-        if not self.euclidean or self.stabilized:
-            J0 = np.empty((N - 1, nv, nv))
-            J1 = np.empty((N - 1, nv, nv))
-            if self.euclidean:
-                J0[:] = -np.eye(nv)
-                J1[:] = np.eye(nv)
-            else:
-                for k in range(N - 1):
-                    J0[k] = pin.dDifference(sys.model, z["q"][k], z["q"][k + 1], pin.ARG0)
-                    J1[k] = pin.dDifference(sys.model, z["q"][k], z["q"][k + 1], pin.ARG1)
-            if self.stabilized:
-                J1 -= Hnu[1:]  # ∂(J_yᵀ ν)/∂q at q_{k+1}
-            P.data[P.slices["ga_q0"]] = J0.ravel()
-            P.data[P.slices["ga_q1"]] = J1.ravel()
-        return c, P.matrix()
-
-    def _ga_residual(self, z, ggl: np.ndarray | None = None) -> np.ndarray:
-        s = self.options.scheme
-        h = self.hk[:, None]
-        q, v, qdd, a = z["q"], z["v"], z["qdd"], z["a"]
-        g = self.gamma_k[:, None]
-        rv = v[1:] - v[:-1] - (1 - g) * h * a[:-1] - g * h * a[1:]
-        if self.euclidean:
-            dq = q[1:] - q[:-1]
-        else:
-            dq = np.array([pin.difference(self.system.model, q[k], q[k + 1]) for k in range(self.N - 1)])
-        rq = dq - h * v[:-1] - (0.5 - s.beta) * h**2 * a[:-1] - s.beta * h**2 * a[1:]
-        if ggl is not None:
-            rq = rq - ggl
-        ra = (1 - s.alpha_m) * a[1:] + s.alpha_m * a[:-1] - (1 - s.alpha_f) * qdd[1:] - s.alpha_f * qdd[:-1]
-        return np.stack([rv, rq, ra], axis=1)  # (N-1, 3, nv)
-
-    def constraints_and_jacobian(self, x: np.ndarray) -> tuple[np.ndarray, sp.csc_matrix]:
-        """``c(x)`` and its sparse Jacobian ``∂c/∂x`` (n_eq, n) in the fixed pattern."""
-        return self._evaluate(x, jacobian=True)
+            R.add("rest_end", "last", len(self.rest_v))
+        self.rows = R
+        self.row = R.slices
+        self.n_eq = R.n_eq
 
     def _jacobian_setup(self) -> None:
-        N, nv, ny = self.N, self.nv, self.ny
-        s = self.options.scheme
-        h = self.hk[:, None]  # (N-1, 1): the generalized-alpha entries of interval k
-        g = self.gamma_k[:, None]
-        P = _Pattern((self.n_eq, self.n))
-        ar = np.arange
+        P = Pattern((self.n_eq, self.n))
         const: dict[str, np.ndarray] = {}
-        if self.options.consistent_start:
-            r0 = self.row["start"].start + ar(nv)
-            P.add("start_a", r0, self.off["a"] + ar(nv))
-            P.add("start_qdd", r0, self.off["qdd"] + ar(nv))
-            const["start_a"] = np.ones(nv)
-            const["start_qdd"] = -np.ones(nv)
-        rd = self.row["dyn"].start + (ar(N)[:, None] * nv + ar(nv)[None, :])  # (N, nv)
-        for name, blk in (("dyn_q", "q"), ("dyn_v", "v"), ("dyn_qdd", "qdd")):
-            P.add(name, rd[:, :, None], self.cols(blk, nv)[:, None, :])
-        Ai, Aj = np.nonzero(self.system.A)
-        if len(Ai):
-            P.add("dyn_u", rd[:, Ai], self.cols("u", self.nu)[:, Aj])
-            const["dyn_u"] = np.tile(-self.system.A[Ai, Aj], N)
-        rs = self.row["servo"].start + (ar(N)[:, None] * ny + ar(ny)[None, :])
-        P.add("servo_q", rs[:, :, None], self.cols("q", nv)[:, None, :])
-        if self.stabilized:
-            rsv = self.row["servo_v"].start + (ar(N)[:, None] * ny + ar(ny)[None, :])
-            P.add("servo_v_q", rsv[:, :, None], self.cols("q", nv)[:, None, :])
-            P.add("servo_v_v", rsv[:, :, None], self.cols("v", nv)[:, None, :])
-            r0 = self.row["start_nu"].start + ar(ny)
-            P.add("start_nu", r0, self.cols("nu", ny)[0])
-            const["start_nu"] = np.ones(ny)
-        if self.m:
-            m = self.m
-            P.add("dyn_lam", rd[:, :, None], self.cols("lam", m)[:, None, :])
-            rc = self.row["clos"].start + (ar(N)[:, None] * m + ar(m)[None, :])
-            P.add("clos_q", rc[:, :, None], self.cols("q", nv)[:, None, :])
-            if "start_clos" in self.row:
-                r0 = self.row["start_clos"].start + ar(m)
-                P.add("start_clos_v", r0[:, None], self.cols("v", nv)[0][None, :])
-                P.add("start_clos_q", r0[:, None], self.cols("q", nv)[0][None, :])
-        # generalized-alpha rows: (N-1, 3, nv)
-        rg = self.row["ga"].start + (
-            ar(N - 1)[:, None, None] * 3 * nv + ar(3)[None, :, None] * nv + ar(nv)[None, None, :]
-        )
-        rv, rq, ra = rg[:, 0], rg[:, 1], rg[:, 2]
-        c0 = lambda b: self.cols(b, nv)[:-1]  # noqa: E731
-        c1 = lambda b: self.cols(b, nv)[1:]  # noqa: E731
-        entries = [
-            ("ga_v_v1", rv, c1("v"), 1.0),
-            ("ga_v_v0", rv, c0("v"), -1.0),
-            ("ga_v_a0", rv, c0("a"), -(1 - g) * h),
-            ("ga_v_a1", rv, c1("a"), -g * h),
-            ("ga_q_v0", rq, c0("v"), -h),
-            ("ga_q_a0", rq, c0("a"), -(0.5 - s.beta) * h**2),
-            ("ga_q_a1", rq, c1("a"), -s.beta * h**2),
-            ("ga_a_a1", ra, c1("a"), 1 - s.alpha_m),
-            ("ga_a_a0", ra, c0("a"), s.alpha_m),
-            ("ga_a_qdd1", ra, c1("qdd"), -(1 - s.alpha_f)),
-            ("ga_a_qdd0", ra, c0("qdd"), -s.alpha_f),
-        ]
-        if self.euclidean and not self.stabilized:
-            entries += [("ga_q1", rq, c1("q"), 1.0), ("ga_q0", rq, c0("q"), -1.0)]
-        else:
-            P.add("ga_q0", rq[:, :, None], c0("q")[:, None, :])
-            P.add("ga_q1", rq[:, :, None], c1("q")[:, None, :])
-        if self.stabilized:
-            P.add("ga_q_nu1", rq[:, :, None], self.cols("nu", ny)[1:, None, :])
-        for key, node in (("rest_start", 0), ("rest_end", N - 1)):
-            if key in self.row:
-                entries.append(
-                    (
-                        key,
-                        self.row[key].start + ar(len(self.rest_v)),
-                        self.cols("v", nv)[node, self.rest_v],
-                        1.0,
-                    )
-                )
-        for name, rows, cols, val in entries:
-            P.add(name, rows, cols)
-            const[name] = np.broadcast_to(val, rows.shape).ravel()
+        self.dynamics.pattern(P, const)
+        self.servo.pattern(P, const)
+        self.scheme_rows.pattern(P, const)
         P.finalize()
         for name, val in const.items():
             P.data[P.slices[name]] = np.asarray(val).ravel()
         self.jac = P
 
-    # ------------------------------------------------------------ Hessian
-    def _hessian_setup(self) -> None:
-        self._hess: dict[str, _Pattern] = {}
-        self.hess = self._hessian_pattern(self.options.hessian)
+    def constraints(self, x: np.ndarray) -> np.ndarray:
+        """The equality-constraint vector ``c(x)``, shape (n_eq,)."""
+        return self.evaluate(x, jacobian=False)[0]
 
+    def constraints_and_jacobian(self, x: np.ndarray) -> tuple[np.ndarray, sp.csc_matrix]:
+        """``c(x)`` and its sparse Jacobian ``∂c/∂x`` (n_eq, n) in the fixed pattern."""
+        c, J = self.evaluate(x, jacobian=True)
+        assert J is not None
+        return c, J
+
+    def evaluate(
+        self, x: np.ndarray, jacobian: bool = True, data: NLPData | None = None
+    ) -> tuple[np.ndarray, sp.csc_matrix | None]:
+        """``c(x)`` and (with ``jacobian``) ``∂c/∂x``, written through ``data`` (default:
+        the NLP's own buffers); every block writes its rows."""
+        data = self.data if data is None else data
+        z = self.split(x)
+        c = np.full(self.n_eq, np.nan)
+        self.dynamics.evaluate(z, data, jacobian)
+        self.dynamics.residual(z, data, c)
+        self.servo.residual(z, data, c)
+        self.scheme_rows.residual(z, data, c, self.servo.ggl(z, data))
+        if not jacobian:
+            return c, None
+        P = self.jac
+        self.dynamics.jacobian(z, data, P)
+        self.servo.jacobian(z, data, P)
+        self.scheme_rows.jacobian(z, data, P)
+        return c, P.matrix(data.jac)
+
+    # ------------------------------------------------------------ Hessian
     @property
     def exact_hessian_available(self) -> bool:
         """Whether :meth:`lagrangian_hessian` can give the constraint curvature (not with
         the stabilized servo constraints)."""
         return not self.stabilized
 
-    def _hessian_pattern(self, model: str) -> _Pattern:
+    def _hessian_pattern(self, model: str) -> Pattern:
         """The fixed sparsity pattern of the Hessian model ``model`` (built once each)."""
         if model in self._hess:
             return self._hess[model]
-        nv, nu = self.nv, self.nu
-        P = _Pattern((self.n, self.n))
+        L = self.layout
+        nv = self.nv
+        P = Pattern((self.n, self.n))
         if model == "exact":
-            blk = np.concatenate([self.cols("q", nv), self.cols("v", nv), self.cols("qdd", nv)], axis=1)
+            blk = np.concatenate([L.cols("q", nv), L.cols("v"), L.cols("qdd")], axis=1)
             P.add("node", blk[:, :, None], blk[:, None, :])
         else:
-            P.add("node", self.cols("q", nv), self.cols("q", nv))
-        P.add("u", self.cols("u", nu), self.cols("u", nu))
-        if len(self.massless) and model != "exact":
-            c = self.cols("qdd", nv)[:, self.massless]
-            P.add("qdd_reg", c, c)
-        if self.m:
-            P.add("lam", self.cols("lam", self.m), self.cols("lam", self.m))
+            P.add("node", L.cols("q", nv), L.cols("q", nv))
+        self.cost.add_diagonal(P, exact=model == "exact")
         P.finalize()
         self._hess[model] = P
         return P
@@ -618,7 +337,6 @@ class NLP:
 
         ``model`` overrides ``options.hessian`` for this call (the SQP switches to the
         exact model when Gauss–Newton stalls); each model has its own fixed pattern."""
-        sys = self.system
         N, nv = self.N, self.nv
         model = self.options.hessian if model is None else model
         if model not in HESSIANS:
@@ -631,53 +349,25 @@ class NLP:
                 field="scheme.stabilized",
                 expected="false, or solver.hessian: gauss-newton",
             )
-        z = self.split(x)
-        wt = self.node_weight
         P = self._hessian_pattern(model)
-        hq = 2 * wt[:, None] * self.wq[None, :]  # (N, nv)
+        values = np.empty(P.nnz)
+        hq = self.cost.q_curvature()  # (N, nv)
         if model == "exact":
-            mu = y[self.row["dyn"]].reshape(N, nv)
-            nu_ = y[self.row["servo"]].reshape(N, self.ny)
-            B = np.empty((N, 3 * nv, 3 * nv))
-            for k in range(N):
-                qk = z["q"][k]
-                B[k] = sys.dynamics_hessian(qk, z["v"][k], z["qdd"][k], mu[k])
-                B[k, :nv, :nv] += sys.output_hessian(qk, nu_[k])
+            z = self.split(x)
+            B = self.dynamics.curvature(z, y[self.row["dyn"]].reshape(N, nv))
+            B[:, :nv, :nv] += self.servo.curvature(z, y[self.row["servo"]].reshape(N, self.ny))
             idx = np.arange(nv)
             B[:, idx, idx] += hq
             if len(self.massless):
                 ii = 2 * nv + self.massless
-                B[:, ii, ii] += 2 * self.reg_weight[:, None] * self.options.control_regularization
+                B[:, ii, ii] += self.cost.qdd_curvature()
             if self.options.convexify:
                 B = _clip_psd(B)
-            P.data[P.slices["node"]] = B.ravel()
+            values[P.slices["node"]] = B.ravel()
         else:
-            P.data[P.slices["node"]] = hq.ravel()
-        P.data[P.slices["u"]] = (2 * self._u_weights()).ravel()
-        if "qdd_reg" in P.slices:
-            P.data[P.slices["qdd_reg"]] = (
-                2
-                * self.reg_weight[:, None]
-                * self.options.control_regularization
-                * np.ones(len(self.massless))
-            ).ravel()
-        if self.m:
-            P.data[P.slices["lam"]] = (
-                2 * self.reg_weight[:, None] * self.options.multiplier_regularization * np.ones(self.m)
-            ).ravel()
-        return P.matrix()
-
-
-def _output_second_derivatives(
-    sys, q: np.ndarray, v: np.ndarray, w: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """``∂(J_y v)/∂q`` (ny, nv) and ``Σ w_i ∇²y_i`` (nv, nv): the system's own one-pass
-    method when it has one, else from its output Hessians (``∇²y_i v`` row by row)."""
-    if hasattr(sys, "output_second_derivatives"):
-        return sys.output_second_derivatives(q, v, w)
-    eye = np.eye(sys.ny)
-    dJv = np.array([sys.output_hessian(q, eye[i]) @ v for i in range(sys.ny)])
-    return dJv.reshape(sys.ny, sys.nv), sys.output_hessian(q, w)
+            values[P.slices["node"]] = hq.ravel()
+        self.cost.fill_diagonal(P, values)
+        return P.matrix(values)
 
 
 def check_counts(system, objectives=None) -> None:

@@ -1,0 +1,123 @@
+"""The objective, Eq. (11): ``J = Σ_{k<N} h_k (Σ w_q e² + Σ w_u u²)`` of the task's
+terms, plus the well-posedness terms ``ε Σ h ‖u‖²`` (and ``ε Σ h ‖qdd‖²`` on massless
+coordinates, ``ε_λ Σ h ‖λ‖²`` on closure multipliers); its gradient and its Hessian
+(diagonal: the Gauss–Newton model, and the objective part of the exact one)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ffplanner.transcription.layout import NodeLayout
+from ffplanner.transcription.pattern import Pattern
+
+
+class Cost:
+    """The objective of the NLP.
+
+    Args:
+        system: the model (``q_rest``, ``elastic_displacement``).
+        objectives: the task's terms (each with ``weights(system)``).
+        hk: the step of every interval [s]; eps_u, eps_lam: the regularization weights.
+        massless: velocity coordinates without inertia (regularized in ``qdd``).
+    """
+
+    def __init__(
+        self,
+        system,
+        objectives,
+        layout: NodeLayout,
+        hk: np.ndarray,
+        eps_u: float,
+        eps_lam: float,
+        massless: np.ndarray,
+    ) -> None:
+        self.system = system
+        self.layout = layout
+        nv, nu = layout.nv, layout.nu
+        wq, wu = np.zeros(nv), np.zeros(nu)
+        for term in objectives:
+            for block, idx, w in term.weights(system):
+                (wq if block == "q" else wu)[idx] += w
+        self.wq, self.wu = wq, wu
+        # Eq. (11): Σ_{k=1}^{N-1} h_k L(x_k) (each node weighted by the interval it starts)
+        self.node_weight = np.append(hk, 0.0)
+        # weight of node k in the regularization sums ε Σ h ‖·‖²: its interval's step,
+        # the last node that of the last interval
+        self.reg_weight = np.append(hk, hk[-1])
+        self.eps_u, self.eps_lam = eps_u, eps_lam
+        self.massless = massless
+
+    def displacement(self, q: np.ndarray) -> np.ndarray:
+        """The elastic displacement ``e`` of every node (N, nv)."""
+        if self.layout.euclidean:
+            return q - self.system.q_rest
+        return np.array([self.system.elastic_displacement(qk) for qk in q])
+
+    def u_weights(self, regularized: bool = True) -> np.ndarray:
+        """Weights of ``u²`` per node (N, nu): the objective's, on nodes ``k < N`` (Eq. 11),
+        plus the regularization ``ε h`` on every node (``u_N`` included, so no control
+        is left without curvature)."""
+        W = self.node_weight[:, None] * self.wu[None, :]
+        if regularized:
+            W = W + self.reg_weight[:, None] * self.eps_u
+        return W
+
+    def value(self, z: dict[str, np.ndarray], regularized: bool = True) -> float:
+        """``J`` [+ the regularization terms when ``regularized``]."""
+        e = self.displacement(z["q"])
+        w = self.reg_weight
+        reg = (
+            self.eps_lam * float(w @ np.sum(z["lam"] ** 2, axis=1))
+            + self.eps_u * float(w @ np.sum(z["qdd"][:, self.massless] ** 2, axis=1))
+            if regularized
+            else 0.0
+        )
+        return (
+            float(self.node_weight @ ((e**2) @ self.wq) + np.sum(self.u_weights(regularized) * z["u"] ** 2))
+            + reg
+        )
+
+    def gradient(self, z: dict[str, np.ndarray]) -> np.ndarray:
+        """``∇f`` over the tangent unknowns, flat (n,)."""
+        L = self.layout
+        off = L.off
+        e = self.displacement(z["q"])
+        G = np.zeros((L.N, L.nx))
+        G[:, : L.nv] = 2 * self.node_weight[:, None] * self.wq[None, :] * e
+        G[:, off["u"] : off["nu"]] = 2 * self.u_weights() * z["u"]
+        if len(self.massless):  # ε Σ h qdd² on massless coordinates (their modes)
+            G[:, off["qdd"] + self.massless] = (
+                2 * self.reg_weight[:, None] * self.eps_u * z["qdd"][:, self.massless]
+            )
+        if L.m:  # ε Σ h ‖λ‖²: the multipliers' spurious modes get curvature too
+            G[:, off["lam"] : off["u"]] = 2 * self.reg_weight[:, None] * self.eps_lam * z["lam"]
+        return G.ravel()
+
+    def q_curvature(self) -> np.ndarray:
+        """The objective's ``∂²f/∂q²`` diagonal per node (N, nv)."""
+        return 2 * self.node_weight[:, None] * self.wq[None, :]
+
+    def qdd_curvature(self) -> np.ndarray:
+        """The regularization's ``∂²f/∂qdd²`` on the massless coordinates (N, len(massless))."""
+        return 2 * self.reg_weight[:, None] * self.eps_u * np.ones(len(self.massless))
+
+    def add_diagonal(self, P: Pattern, exact: bool) -> None:
+        """The Hessian's diagonal blocks other than ``q`` (``u``, massless ``qdd``
+        unless the exact model's node block holds them, ``λ``)."""
+        L = self.layout
+        P.add("u", L.cols("u"), L.cols("u"))
+        if len(self.massless) and not exact:
+            c = L.cols("qdd")[:, self.massless]
+            P.add("qdd_reg", c, c)
+        if L.m:
+            P.add("lam", L.cols("lam"), L.cols("lam"))
+
+    def fill_diagonal(self, P: Pattern, values: np.ndarray) -> None:
+        """Write the values of the blocks of :meth:`add_diagonal`."""
+        values[P.slices["u"]] = (2 * self.u_weights()).ravel()
+        if "qdd_reg" in P.slices:
+            values[P.slices["qdd_reg"]] = self.qdd_curvature().ravel()
+        if self.layout.m:
+            values[P.slices["lam"]] = (
+                2 * self.reg_weight[:, None] * self.eps_lam * np.ones(self.layout.m)
+            ).ravel()
