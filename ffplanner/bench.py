@@ -139,7 +139,7 @@ def run_ffplanner(nodes: int, task_path: Path = SERIAL_TASK, **_: Any) -> dict[s
             "qp_s": res.timings["qp_time_s"],
             "eval_s": res.timings["eval_time_s"],
             "max_servo_error": res.residuals["max_servo_error"],
-            "max_abs_u": res.meta["max_abs_u"],
+            "max_abs_u": res.info.max_abs_u,
         },
     }
 

@@ -16,6 +16,7 @@ from ffplanner.errors import ConfigError
 from ffplanner.model.absolute import AbsoluteSystem
 from ffplanner.problem.task import Problem, Task
 from ffplanner.run.result import Result
+from ffplanner.run.run_info import RunInfo, SolverRecord
 from ffplanner.solvers import sqp
 from ffplanner.solvers.sqp import SQPOptions, Status
 from ffplanner.transcription.guess import rigid_guess
@@ -88,55 +89,54 @@ def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
     for o in sys.outputs:
         residuals[f"max_servo_error_{o.name}"] = float(servo[:, sys.output_slice(o.name)].max())
     s = nlp.options.scheme
-    meta = {
-        "nodes": nlp.N,
-        "rho_inf": s.rho_inf,
-        "h": nlp.h,
-        "h_min": float(nlp.hk.min()),
-        "h_max": float(nlp.hk.max()),
-        "T": float(nlp.t[-1]),
-        "pre": nlp.horizon.pre,
-        "motion": nlp.horizon.motion,
-        "post": nlp.horizon.post,
-        "formulation": "absolute" if hasattr(sys, "minimal") else "minimal",
-        "minimal_nq": sys.minimal.nq if hasattr(sys, "minimal") else sys.nq,
+    absolute = isinstance(sys, AbsoluteSystem)
+    info = RunInfo(
+        nodes=nlp.N,
+        rho_inf=s.rho_inf,
+        h=nlp.h,
+        h_min=float(nlp.hk.min()),
+        h_max=float(nlp.hk.max()),
+        T=float(nlp.t[-1]),
+        pre=nlp.horizon.pre,
+        motion=nlp.horizon.motion,
+        post=nlp.horizon.post,
+        formulation="absolute" if absolute else "minimal",
+        minimal_nq=sys.minimal.nq if absolute else sys.nq,
         # absolute coordinates: body (x, y) are centres of mass (the viewer needs it)
-        **({"body_origin": "com"} if hasattr(sys, "minimal") else {}),
-        "system": sys.name,
-        "problem": nlp.problem.name,
-        "objective_regularized": nlp.objective(res.x, regularized=True),
-        "control_regularization": nlp.options.control_regularization,
-        "consistent_start": nlp.options.consistent_start,
-        "hessian": nlp.options.hessian,
-        "stabilized": nlp.options.stabilized,
-        **(
-            {"max_abs_ggl_multiplier": float(np.abs(z["nu"]).max(initial=0.0))}
-            if nlp.options.stabilized
-            else {}
-        ),
-        "max_abs_u": np.abs(z["u"]).max(axis=0).tolist(),
-        "zero_dynamics": (nlp.horizon_advice.as_dict() if nlp.horizon_advice is not None else None),
-        "urdf": sys.urdf,
-        "package_dirs": list(sys.package_dirs),
-        "system_file": None if sys.source is None else str(sys.source),
-        "output_frames": {o.name: o.frame for o in sys.outputs},
-        "plane": sys.plane,
-        "versions": _versions(),
+        body_origin="com" if absolute else None,
+        system=sys.name,
+        problem=nlp.problem.name,
+        objective_regularized=nlp.objective(res.x, regularized=True),
+        control_regularization=nlp.options.control_regularization,
+        consistent_start=nlp.options.consistent_start,
+        hessian=nlp.options.hessian,
+        stabilized=nlp.options.stabilized,
+        max_abs_ggl_multiplier=(float(np.abs(z["nu"]).max(initial=0.0)) if nlp.options.stabilized else None),
+        max_abs_u=np.abs(z["u"]).max(axis=0).tolist(),
+        zero_dynamics=(nlp.horizon_advice.as_dict() if nlp.horizon_advice is not None else None),
+        urdf=sys.urdf,
+        package_dirs=list(sys.package_dirs),
+        system_file=None if sys.source is None else str(sys.source),
+        output_frames={o.name: o.frame for o in sys.outputs},
+        plane=sys.plane,
+        versions=_versions(),
         # which strategies the SQP ran (its termination test, Hessian switches, ...)
-        "solver": {
-            "termination": res.termination,
-            "hessian": res.hessian,
-            "strategy": res.strategy,
-            "hessian_switch_iteration": res.hessian_switch_iteration,
-            "switches": [list(sw) for sw in res.switches],
-            "strategy_trials": res.strategy_trials,
-            "soc_steps": res.soc_steps,
-            "soc_trials": res.soc_trials,
-            "regularized_qps": res.regularized_qps,
-            "max_regularization": res.max_regularization,
-            "scaled_constraint_violation": res.scaled_constraint_violation,
-        },
-    }
+        solver=SolverRecord(
+            termination=res.termination,
+            hessian=res.hessian,
+            strategy=res.strategy,
+            hessian_switch_iteration=res.hessian_switch_iteration,
+            switches=[list(sw) for sw in res.switches],
+            strategy_trials=res.strategy_trials,
+            soc_steps=res.soc_steps,
+            soc_trials=res.soc_trials,
+            regularized_qps=res.regularized_qps,
+            max_regularization=res.max_regularization,
+            scaled_constraint_violation=(
+                res.scaled_constraint_violation if np.isfinite(res.scaled_constraint_violation) else None
+            ),
+        ),
+    )
     timings = {
         "solve_time_s": res.solve_time_s,
         "setup_time_s": setup_time,
@@ -150,7 +150,7 @@ def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
     ] or list(zip(sys.passive, sys.passive_v, strict=True))
     if not sys.is_euclidean:  # β on the manifold: the tangent displacement from rest
         disp = np.array([sys.elastic_displacement(q) for q in z["q"]])
-        meta["beta"] = disp[:, [int(i) for _, i in beta]].tolist()
+        info.beta = disp[:, [int(i) for _, i in beta]].tolist()
     return Result(
         t=nlp.t.copy(),
         q=z["q"].copy(),
@@ -173,7 +173,7 @@ def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
         history=res.history,
         timings=timings,
         residuals=residuals,
-        meta=meta,
+        info=info,
     )
 
 
@@ -232,7 +232,7 @@ def plan(
             hz = problem.reference.horizon
             level_callback(len(levels), hz.nodes, bool(np.ptp(hz.steps) <= 1e-9 * hz.step))
         result, nlp, x = _solve_level(problem, options, solver, callback, warm, advice)
-        advice = result.meta["zero_dynamics"]
+        advice = result.info.zero_dynamics
         if not result.converged:
             levels.append(
                 Level(
@@ -270,7 +270,7 @@ def plan(
                 problem = problem.with_grid(new_t)
                 warm = None
                 continue
-            result.meta["refinement_levels"] = [vars(lv) for lv in levels]
+            result.info.refinement_levels = [vars(lv) for lv in levels]
             return result
         est = estimate(
             model_system,

@@ -89,7 +89,8 @@ def run_case(task_path: str, values: dict[str, Any], with_replay: bool = False) 
         )
         for name, val in zip(result.actuator_names, np.abs(result.u).max(axis=0), strict=True):
             row[f"max_abs_u.{name}"] = float(val)
-        result.meta.update(task=str(Path(task_path).resolve()), overrides=dict(values))
+        result.info.task = str(Path(task_path).resolve())
+        result.info.overrides = dict(values)
         if with_replay and result.converged:
             from ffplanner.analysis.replay import ReplayOptions, replay
 
@@ -303,7 +304,7 @@ def _label(row: dict[str, Any], names: list[str]) -> str:
 def write_sweep(out_dir: str | Path, sw: SweepResult, plot: bool = True, case_folders: bool = True) -> Path:
     """Write the sweep folder atomically (see the module docstring): ``out_dir`` must be
     new or an ffplanner sweep folder (:func:`ffplanner.run.runfolder.check_target`)."""
-    from ffplanner.run.result import _jsonable, atomic_folder, write_run
+    from ffplanner.run.result import atomic_folder, jsonable, write_run
 
     out_dir = Path(out_dir)
     with atomic_folder(out_dir, kind="sweep") as tmp:
@@ -320,7 +321,7 @@ def write_sweep(out_dir: str | Path, sw: SweepResult, plot: bool = True, case_fo
             "wall_time_s": sw.wall_time_s,
             "rows": sw.rows,
         }
-        (tmp / "sweep.json").write_text(json.dumps(_jsonable(doc), indent=1) + "\n")
+        (tmp / "sweep.json").write_text(json.dumps(jsonable(doc), indent=1) + "\n")
         if case_folders:
             for row, res in zip(sw.rows, sw.results, strict=True):
                 if res is not None:
@@ -358,7 +359,7 @@ def plot_overlay(sw: SweepResult, path: str | Path) -> None:
             ax.plot(res.t, data, lw=1.2, label=_label(row, names))
         ax.set_ylabel(ylabel, fontsize=8)
         ax.grid(True, alpha=0.3)
-        pre, post = first.meta.get("pre", 0.0), first.meta.get("post", 0.0)
+        pre, post = first.info.pre, first.info.post
         T = float(first.t[-1])
         ax.axvspan(0, pre, color="0.9")
         ax.axvspan(T - post, T, color="0.9")

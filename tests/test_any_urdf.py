@@ -142,12 +142,12 @@ def test_ur5_elastic_line_converges():
     r = plan(task)
     assert r.converged, r.status
     assert r.residuals["max_servo_error"] <= 1e-9
-    assert r.meta["urdf"].endswith("ur5_robot.urdf")
-    assert r.meta["package_dirs"] == robots.package_dirs()
+    assert r.info.urdf.endswith("ur5_robot.urdf")
+    assert r.info.package_dirs == robots.package_dirs()
     # the tool moved 0.2 m along y while the elbow deflected
     assert r.y_des[-1, 1] - r.y_des[0, 1] == pytest.approx(0.2)
     assert np.ptp(r.beta) > 1e-3
-    zd = r.meta["zero_dynamics"]
+    zd = r.info.zero_dynamics
     assert zd is not None and zd["suggested_pre"] > 0
 
 

@@ -102,7 +102,7 @@ def test_serial_absolute_formulation(serial_absolute, serial_result):
     assert r.objective == pytest.approx(serial_result.objective, rel=0.01)
     assert r.residuals["max_constraint_violation"] <= 1e-10
     assert r.residuals["max_servo_error"] <= 1e-10
-    assert r.meta["formulation"] == "absolute" and r.lam.shape[1] == 12
+    assert r.info.formulation == "absolute" and r.lam.shape[1] == 12
     # u(t) within 2 % relative L2 per actuator (the discretizations differ at O(h²))
     for i in range(3):
         rel = np.linalg.norm(r.u[:, i] - serial_result.u[:, i]) / np.linalg.norm(serial_result.u[:, i])
@@ -239,7 +239,7 @@ def test_viewer_places_absolute_bodies_like_minimal_kinematics(serial_absolute):
     from ffplanner.viz.run_model import joint_placements
 
     r = serial_absolute
-    model = pin.buildModelFromUrdf(r.meta["urdf"])
+    model = pin.buildModelFromUrdf(r.info.urdf)
     data = model.createData()
     P = joint_placements(r, model)
     for k in (0, 40, 77, len(r.t) - 1):

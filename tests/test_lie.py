@@ -227,7 +227,5 @@ def test_elastic_double_pendulum_from_example_robot_data():
     assert r.residuals["max_servo_error"] <= 1e-9
     assert np.allclose(np.linalg.norm(r.q.reshape(len(r.t), 2, 2), axis=2), 1.0, atol=1e-12)
     assert (
-        r.meta["zero_dynamics"]["eigenvalues_start"][0][0]
-        < 0
-        < r.meta["zero_dynamics"]["eigenvalues_start"][1][0]
+        r.info.zero_dynamics["eigenvalues_start"][0][0] < 0 < r.info.zero_dynamics["eigenvalues_start"][1][0]
     )

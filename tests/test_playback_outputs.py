@@ -20,6 +20,7 @@ from _viz_helpers import decode
 
 import ffplanner
 from ffplanner.run.result import Result
+from ffplanner.run.run_info import RunInfo
 from ffplanner.solvers.sqp import Status
 from ffplanner.transcription.guess import rigid_guess
 from ffplanner.transcription.nlp import transcribe
@@ -40,14 +41,14 @@ def guess_result(task: ffplanner.Task) -> Result:
     z = nlp.split(rigid_guess(nlp, task.problem.seed))
     s = nlp.system
     y = np.array([s.output(q) for q in z["q"]])
-    meta = {
-        "urdf": s.urdf,
-        "package_dirs": list(s.package_dirs),
-        "system_file": str(s.source),
-        "output_frames": {o.name: o.frame for o in s.outputs},
-        "plane": s.plane,
-        "problem": "guess",
-    }
+    info = RunInfo(
+        urdf=s.urdf,
+        package_dirs=list(s.package_dirs),
+        system_file=str(s.source),
+        output_frames={o.name: o.frame for o in s.outputs},
+        plane=s.plane,
+        problem="guess",
+    )
     return Result(
         t=nlp.t.copy(),
         q=z["q"].copy(),
@@ -67,7 +68,7 @@ def guess_result(task: ffplanner.Task) -> Result:
         status=Status.CONVERGED,
         iterations=0,
         objective=0.0,
-        meta=meta,
+        info=info,
     )
 
 
@@ -263,7 +264,7 @@ def test_floating_base_is_plotted_as_position_and_rpy():
         status=Status.CONVERGED,
         iterations=0,
         objective=0.0,
-        meta={"urdf": s.urdf},
+        info=RunInfo(urdf=s.urdf),
     )
     labels, values, units, joints = joint_series(r)
     assert labels[:6] == ["base.x", "base.y", "base.z", "base.roll", "base.pitch", "base.yaw"]

@@ -91,7 +91,7 @@ def _spans(ax) -> list[tuple[float, float]]:
 def test_time_plots_shade_pre_and_post_actuation_with_units(serial_run, close_figures):
     figs = [servo_error_figure([serial_run]), joint_figure([serial_run]), control_figure([serial_run])]
     close_figures.extend(figs)
-    pre, motion = serial_run.meta["pre"], serial_run.meta["motion"]
+    pre, motion = serial_run.info.pre, serial_run.info.motion
     for fig in figs:
         for ax in fig.axes:
             np.testing.assert_allclose(_spans(ax), [(0.0, pre), (pre + motion, serial_run.t[-1])])

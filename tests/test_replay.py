@@ -271,7 +271,7 @@ def test_absolute_formulation_run_replays_on_the_minimal_tree(task):
     lqr = replay(res, t.problem.system, ReplayOptions(lqr=True))
     assert lqr.max_deviation("tip") < rep.max_deviation("tip")
     with pytest.raises(ConfigError, match="coordinates"):
-        minimal_view(replace(res, meta={**res.meta, "formulation": "minimal"}), t.problem.system)
+        minimal_view(replace(res, info=replace(res.info, formulation="minimal")), t.problem.system)
 
 
 # ------------------------------------------------------------ unstable open loops, LQR

@@ -74,7 +74,7 @@ def test_write_sweep_table_plot_and_cases(tmp_path, grid):
     assert sorted(p.name for p in (out / "cases").iterdir()) == [r["case"] for r in grid.rows]
     # a case folder knows its task and overrides, so replay rebuilds the same system
     res, sys, ref = system_for_run(out / "cases" / "case_001")
-    assert res.meta["overrides"] == {"nodes": 30, "max_iterations": 50, "tol": 0.0}
+    assert res.info.overrides == {"nodes": 30, "max_iterations": 50, "tol": 0.0}
     assert len(res.t) == 30 and ref is not None
 
 
@@ -194,7 +194,7 @@ def test_worker_processes_send_results_back():
     sw = sweep(TASK, {"nodes": [30], "tol": [0]}, workers=1, processes=True)
     assert len(sw.rows) == 1 and sw.rows[0]["converged"]
     res = sw.results[0]
-    assert res.q.shape == (30, 4) and res.meta["overrides"] == {"nodes": 30, "tol": 0.0}
+    assert res.q.shape == (30, 4) and res.info.overrides == {"nodes": 30, "tol": 0.0}
     assert res.objective == pytest.approx(sw.rows[0]["objective"])
 
 

@@ -73,7 +73,10 @@ def test_absolute_coordinates_place_bodies_from_their_poses(serial_run):
         names += [f"{link}.x", f"{link}.y", f"{link}.theta"]
     q_abs = np.column_stack(cols)
     absolute = dataclasses.replace(
-        serial_run, q=q_abs, coordinate_names=names, meta={**serial_run.meta, "formulation": "absolute"}
+        serial_run,
+        q=q_abs,
+        coordinate_names=names,
+        info=dataclasses.replace(serial_run.info, formulation="absolute"),
     )
     P_abs = joint_placements(absolute, model)
     np.testing.assert_allclose(P_abs, P, atol=1e-12)
@@ -110,10 +113,10 @@ def test_scene_has_urdf_visuals_lines_and_whole_horizon_animation(serial_run, sc
 def test_urdf_without_visuals_gets_link_geometry(serial_run, tmp_path):
     from ffplanner.viz.scene import build_scene
 
-    text = Path(serial_run.meta["urdf"]).read_text()
+    text = Path(serial_run.info.urdf).read_text()
     bare = tmp_path / "bare.urdf"
     bare.write_text(re.sub(r"<visual>.*?</visual>", "", text, flags=re.S))
-    res = dataclasses.replace(serial_run, meta={**serial_run.meta, "urdf": str(bare)})
+    res = dataclasses.replace(serial_run, info=dataclasses.replace(serial_run.info, urdf=str(bare)))
     vis = offline_visualizer()
     build_scene(vis, res)
     cmds = decode(vis.window.messages())
@@ -131,7 +134,9 @@ def test_loop_closures_are_drawn_at_both_frames(serial_run):
     # a closure between two frames that coincide (joint3 frame and arm3 body): markers coincide
     res = dataclasses.replace(
         serial_run,
-        meta={**serial_run.meta, "closures": [{"name": "c", "frames": ["joint3", "arm3"]}, ["cart", "tip"]]},
+        info=dataclasses.replace(
+            serial_run.info, closures=[{"name": "c", "frames": ["joint3", "arm3"]}, ["cart", "tip"]]
+        ),
     )
     vis = offline_visualizer()
     build_scene(vis, res)

@@ -106,4 +106,4 @@ def test_plan_warns_when_pre_too_short(setup, caplog):
     msgs = [rec.getMessage() for rec in caplog.records]
     assert any(m.startswith("pre-actuation of 0.02 s is short") for m in msgs), msgs
     assert not any(m.startswith("post-actuation") for m in msgs)
-    assert r.meta["zero_dynamics"]["suggested_pre"] > 0.02
+    assert r.info.zero_dynamics["suggested_pre"] > 0.02

@@ -259,7 +259,7 @@ def minimal_view(result: Result, system: System) -> tuple[Result, bool]:
     if result.q.shape[1] == system.nq and result.v.shape[1] == system.nv:
         return result, False
     if (
-        result.meta.get("formulation") != "absolute"
+        result.info.formulation != "absolute"
         or result.q.shape[1] < system.nq
         or list(result.joint_names) != system.joint_names
     ):

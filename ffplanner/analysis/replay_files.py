@@ -131,12 +131,12 @@ def system_for_run(
             expected="a folder written by 'ffplanner plan' or 'ffplanner sweep'",
         )
     result = Result.load(npz)
-    meta = result.meta
-    if task is None and system_file is None and meta.get("task"):
-        task = meta["task"]
+    info = result.info
+    if task is None and system_file is None and info.task:
+        task = info.task
     if task is not None:
         t = load_task(task)
-        overrides = meta.get("overrides") or {}
+        overrides = info.overrides or {}
         if overrides:
             from ffplanner.problem.parameters import apply_parameters
 
@@ -147,10 +147,10 @@ def system_for_run(
         else:  # a refined (non-uniform) grid: the reference on the run's own node times
             problem = t.problem.with_grid(result.t)
         return result, problem.system, problem.reference
-    if system_file is None and meta.get("system_file") and Path(meta["system_file"]).is_file():
-        system_file = meta["system_file"]
-    if system_file is None and meta.get("urdf"):
-        cand = Path(meta["urdf"]).parent / "system.yaml"
+    if system_file is None and info.system_file and Path(info.system_file).is_file():
+        system_file = info.system_file
+    if system_file is None and info.urdf:
+        cand = Path(info.urdf).parent / "system.yaml"
         if cand.is_file():
             system_file = cand
     if system_file is None:

@@ -13,6 +13,7 @@ from ffplanner.planner import plan
 from ffplanner.problem.task import load_task
 from ffplanner.progress import bar
 from ffplanner.run.result import Result, write_run
+from ffplanner.run.run_info import SolverRecord
 
 _log = logging.getLogger(__name__)
 
@@ -153,7 +154,7 @@ def run(args) -> int:
         f"{_num(s['max_dynamics_residual'])}, max constraint violation = "
         f"{_num(s['max_constraint_violation'])}, stationarity = {_num(s['stationarity'])}",
         f"setup {s['setup_time_s']:.3f} s, solve {s['solve_time_s']:.3f} s",
-        _solver_line(s["solver"]),
+        _solver_line(result.info.solver),
     ]
     if result.accuracy is not None:
         lines += result.accuracy.lines()
@@ -173,13 +174,15 @@ def run(args) -> int:
     return 0
 
 
-def _solver_line(info: dict) -> str:
+def _solver_line(record: SolverRecord | None) -> str:
     """Which termination test ended the solve and which Hessian strategies ran."""
-    text = f"solver: {info['termination']} termination, {info['hessian']} Hessian"
-    if info["hessian_switch_iteration"] is not None:
-        text += f" (switched to the exact Hessian at iteration {info['hessian_switch_iteration']})"
-    if info["soc_steps"]:
-        text += f", {info['soc_steps']} second-order corrections"
+    if record is None:
+        return "solver: no record"
+    text = f"solver: {record.termination} termination, {record.hessian} Hessian"
+    if record.hessian_switch_iteration is not None:
+        text += f" (switched to the exact Hessian at iteration {record.hessian_switch_iteration})"
+    if record.soc_steps:
+        text += f", {record.soc_steps} second-order corrections"
     return text
 
 

@@ -19,6 +19,7 @@ from ffplanner.analysis.accuracy_report import AccuracyReport
 from ffplanner.analysis.refine import hermite
 from ffplanner.errors import FFPlannerError
 from ffplanner.run.result_check import check_result, open_result, read_info
+from ffplanner.run.run_info import RunInfo
 from ffplanner.run.runfolder import output_file, output_folder, temp_name
 from ffplanner.solvers.sqp import Iteration, Status
 
@@ -54,7 +55,7 @@ class Result:
     history: list[Iteration] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
     residuals: dict[str, float] = field(default_factory=dict)
-    meta: dict[str, Any] = field(default_factory=dict)
+    info: RunInfo = field(default_factory=RunInfo)
     accuracy: AccuracyReport | None = None
 
     @property
@@ -64,10 +65,10 @@ class Result:
     @property
     def beta(self) -> np.ndarray:
         """Passive joint coordinates (N, n_passive) [rad or m]. Where ``nq ≠ nv`` (continuous
-        joints) the displacement from rest recorded at planning time (``meta["beta"]``)."""
+        joints) the displacement from rest recorded at planning time (``info.beta``)."""
         if self.q.shape[1] == self.v.shape[1]:
             return self.q[:, self.passive_index]
-        return np.asarray(self.meta["beta"], dtype=float).reshape(len(self.t), -1)
+        return np.asarray(self.info.beta, dtype=float).reshape(len(self.t), -1)
 
     @property
     def beta_dot(self) -> np.ndarray:
@@ -102,11 +103,11 @@ class Result:
             "status": self.status.value,
             **self.residuals,
             **self.timings,
-            **self.meta,
+            **self.info.as_dict(),
         }
         if self.accuracy is not None:
             out["accuracy"] = self.accuracy.as_dict()
-        return _jsonable(out)
+        return jsonable(out)
 
     # ------------------------------------------------------------- save/load
     def save(self, path: str | Path) -> None:
@@ -115,7 +116,7 @@ class Result:
         hist = np.array(
             [[getattr(h, f) for f in Iteration.__dataclass_fields__] for h in self.history], dtype=float
         ).reshape(len(self.history), len(Iteration.__dataclass_fields__))
-        info = {
+        record = {
             "joint_names": self.joint_names,
             "coordinate_names": self.coordinate_names,
             "actuator_names": self.actuator_names,
@@ -127,7 +128,7 @@ class Result:
             "objective": self.objective,
             "timings": self.timings,
             "residuals": self.residuals,
-            "meta": self.meta,
+            "meta": self.info.as_dict(),
             "accuracy": None if self.accuracy is None else self.accuracy.as_dict(),
         }
         extra: dict[str, Any] = {} if self.accuracy is None else {"accuracy_error": self.accuracy.error}
@@ -141,7 +142,7 @@ class Result:
                 joint_names=np.array(self.joint_names),
                 output_names=np.array(self.output_names),
                 actuator_names=np.array(self.actuator_names),
-                info=np.array(json.dumps(_jsonable(info))),
+                info=np.array(json.dumps(jsonable(record))),
                 **extra,
             )
             os.replace(tmp, path)
@@ -163,7 +164,7 @@ class Result:
             with open_result(path) as z:
                 arrays = {k: z[k] for k in _ARRAYS}
                 info = read_info(path, z)
-                check_result(path, z, info)
+                run_info = check_result(path, z, info)
                 fields = [str(f) for f in z["history_fields"]]
                 hist = z["history"]
                 acc_error = z["accuracy_error"] if "accuracy_error" in z.files else None
@@ -195,15 +196,17 @@ class Result:
             history=history,
             timings=info["timings"],
             residuals=info["residuals"],
-            meta=info["meta"],
+            info=run_info,
         )
 
 
-def _jsonable(obj: Any) -> Any:
+def jsonable(obj: Any) -> Any:
+    """``obj`` with NumPy values as Python ones, non-finite floats as ``None`` and
+    statuses as their names: what ``json.dumps`` takes."""
     if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
+        return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
+        return [jsonable(v) for v in obj]
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     if isinstance(obj, (np.floating, np.integer)):
@@ -249,7 +252,7 @@ def write_run(result: Result, out_dir: str | Path, extras=None, overwrite: bool 
         result.save(tmp / "result.npz")
         (tmp / "summary.json").write_text(json.dumps(result.summary(), indent=2) + "\n")
         (tmp / "history.json").write_text(
-            json.dumps([_jsonable(asdict(h)) for h in result.history], indent=1) + "\n"
+            json.dumps([jsonable(asdict(h)) for h in result.history], indent=1) + "\n"
         )
         if extras is not None:
             extras(tmp, result)

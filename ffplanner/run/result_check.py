@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from ffplanner.errors import FFPlannerError
+from ffplanner.run.run_info import RunInfo, RunInfoError
 
 #: largest total decompressed size of a result file [bytes] (a plan of 6400 nodes of a
 #: 7-DOF arm is a few megabytes)
@@ -29,7 +30,6 @@ MAX_BYTES = 256 << 20
 MAX_INFO = 16 << 20
 ARRAYS = ("t", "q", "v", "qdd", "a", "lam", "u", "y", "y_des")
 REQUIRED = (*ARRAYS, "history", "history_fields", "info")
-_PLANES = (None, "xy", "xz", "yz")
 
 
 class ResultArchive:
@@ -138,8 +138,9 @@ def _number(x: Any, none_ok: bool = True) -> bool:
     return (x is None and none_ok) or (isinstance(x, (int, float)) and not isinstance(x, bool))
 
 
-def check_result(path: str | Path, archive: ResultArchive, info: dict[str, Any]) -> None:
-    """Check the arrays and metadata of a result file against each other.
+def check_result(path: str | Path, archive: ResultArchive, info: dict[str, Any]) -> RunInfo:
+    """Check the arrays and metadata of a result file against each other; the run's
+    record, typed.
 
     Raises:
         FFPlannerError: naming the member or field at fault and what was expected.
@@ -211,10 +212,10 @@ def check_result(path: str | Path, archive: ResultArchive, info: dict[str, Any])
         d = info.get(key)
         if not isinstance(d, dict) or not all(_number(v) for v in d.values()):
             raise _fail(path, f"info '{key}' is not a mapping of numbers")
-    meta = info.get("meta")
-    if not isinstance(meta, dict):
-        raise _fail(path, "info 'meta' is not a mapping")
-    _check_meta(path, meta, n, nq)
+    try:
+        run_info = RunInfo.from_dict(info.get("meta"), nodes=n, nq=nq)
+    except RunInfoError as exc:
+        raise _fail(path, f"info {exc}") from None
 
     fields = archive["history_fields"]
     hist = archive["history"]
@@ -226,47 +227,4 @@ def check_result(path: str | Path, archive: ResultArchive, info: dict[str, Any])
     ints = [names.index("iteration"), names.index("qp_iterations")]
     if not np.all(np.isfinite(hist[:, ints])):
         raise _fail(path, "'history' has non-finite iteration counts")
-
-
-def _check_meta(path: Path, meta: dict[str, Any], n: int, nq: int) -> None:
-    """Types of the metadata entries that the viewer, the plots and replay read."""
-    str_or_none = ("urdf", "system_file", "task", "formulation", "body_origin", "problem", "system")
-    for key in str_or_none:
-        if meta.get(key) is not None and not isinstance(meta[key], str):
-            raise _fail(path, f"meta '{key}' is not a string")
-    if meta.get("plane") not in _PLANES:
-        raise _fail(
-            path, f"meta 'plane' is {str(meta.get('plane'))[:20]!r}, expected one of xy, xz, yz or none"
-        )
-    if meta.get("package_dirs") is not None and not _strings(meta["package_dirs"]):
-        raise _fail(path, "meta 'package_dirs' is not a list of folders")
-    for key in ("overrides", "output_frames"):
-        if meta.get(key) is not None and not isinstance(meta[key], dict):
-            raise _fail(path, f"meta '{key}' is not a mapping")
-    frames = meta.get("output_frames") or {}
-    if not all(isinstance(v, str) for v in frames.values()):
-        raise _fail(path, "meta 'output_frames' maps outputs to something else than frame names")
-    for key in ("pre", "post", "motion", "T", "h", "rho_inf"):
-        v = meta.get(key)
-        if v is not None and not (_number(v) and math.isfinite(v)):
-            raise _fail(path, f"meta '{key}' is not a finite number")
-    body = meta.get("body_coordinates")
-    if body is not None:
-        if not isinstance(body, dict) or not all(
-            isinstance(v, list)
-            and len(v) == 3
-            and all(isinstance(i, int) and not isinstance(i, bool) and 0 <= i < nq for i in v)
-            for v in body.values()
-        ):
-            raise _fail(path, f"meta 'body_coordinates' is not three indices in [0, {nq}) per body")
-    closures = meta.get("closures")
-    if closures is not None and not isinstance(closures, list):
-        raise _fail(path, "meta 'closures' is not a list")
-    beta = meta.get("beta")
-    if beta is not None:
-        try:
-            b = np.asarray(beta, dtype=float)
-        except (TypeError, ValueError):
-            raise _fail(path, "meta 'beta' is not a table of numbers") from None
-        if b.ndim != 2 or b.shape[0] != n or not np.all(np.isfinite(b)):
-            raise _fail(path, f"meta 'beta' is not a finite ({n}, k) table")
+    return run_info

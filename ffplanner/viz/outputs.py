@@ -1,6 +1,6 @@
 """What the playback draws for the outputs, and the model it draws them on.
 
-The run's system file (``meta["system_file"]``, read bounded) says what the result file
+The run's system file (``info.system_file``, read bounded) says what the result file
 does not: the locked joints and the root joint (so the page's model has the run's
 coordinates), points offset in a frame (their ``<output>@<frame>`` frames are added
 again), and for each output its kind, ``relative_to`` frame and orientation reference.
@@ -65,7 +65,7 @@ def overlay(result: Result) -> Overlay:
     """The run's locked joints, base and output declarations (empty when the run names
     no readable system file: then outputs are drawn as world positions of their frames)."""
     data: dict[str, Any] = {}
-    name = result.meta.get("system_file")
+    name = result.info.system_file
     if name:
         from ffplanner.config import load_yaml  # bounded: no aliases, size-capped
 
@@ -158,7 +158,7 @@ def output_markers(
     import pinocchio as pin
 
     ov = ov or Overlay({}, "fixed", {})
-    frames = dict(result.meta.get("output_frames") or {})
+    frames = dict(result.info.output_frames or {})
     out: dict[str, Marker] = {}
     for name, cols in _groups(result).items():
         spec = ov.outputs.get(name)

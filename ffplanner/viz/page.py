@@ -148,7 +148,7 @@ _PAGE_SCRIPT = """
 def _title(result: Result) -> str:
     """The legend's first line as HTML: the problem name (untrusted: from the task file or
     a result file) escaped, at most 120 characters of it."""
-    name = html.escape(str(result.meta.get("problem", ""))[:120], quote=True)
+    name = html.escape(str(result.info.problem or "")[:120], quote=True)
     return (
         f"ffplanner &middot; {name} &middot; J = "
         f"{result.objective:.6g} &middot; T = {float(result.t[-1] - result.t[0]):.3g} s"

@@ -9,7 +9,7 @@ Four figures, as in Bastos, Seifried & Brüls (2013):
 - ``controls.png``: the controls vs time [N or N m].
 
 In the time plots the pre-actuation ``[t0, t0 + pre]`` and post-actuation
-``[t0 + pre + motion, T]`` intervals (``result.meta``) are shaded. Several results
+``[t0 + pre + motion, T]`` intervals (``result.info``) are shaded. Several results
 overlay in the same axes (one colour per run), e.g. for ρ∞ studies.
 
 matplotlib is imported lazily, with the non-interactive Agg backend.
@@ -45,7 +45,7 @@ def _pyplot():
 
 def _joint_types(result: Result) -> dict[str, str]:
     """URDF joint types by name (``prismatic``, ``revolute``, ...), {} if unreadable."""
-    urdf = result.meta.get("urdf")
+    urdf = result.info.urdf
     try:
         root = ET.parse(str(urdf)).getroot() if urdf else None
     except (OSError, ET.ParseError):
@@ -76,14 +76,14 @@ def _unit(types: dict[str, str], joint: str, kind: str) -> str:
 
 def _shade(ax, result: Result) -> None:
     """Shade the pre- and post-actuation intervals of ``result``."""
-    m = result.meta
-    if not all(k in m for k in ("pre", "motion", "post")):
+    m = result.info
+    if m.motion is None:
         return
     t0 = float(result.t[0])
-    start, end = t0 + float(m["pre"]), t0 + float(m["pre"]) + float(m["motion"])
-    if m["pre"] > 0:
+    start, end = t0 + m.pre, t0 + m.pre + m.motion
+    if m.pre > 0:
         ax.axvspan(t0, start, color="0.85", alpha=0.5, lw=0, zorder=0)
-    if m["post"] > 0:
+    if m.post > 0:
         ax.axvspan(end, float(result.t[-1]), color="0.85", alpha=0.5, lw=0, zorder=0)
 
 
@@ -105,10 +105,7 @@ def _styles(results: Sequence[Result], labels: Sequence[str] | None) -> list[tup
 def _caption(results: Sequence[Result]) -> str:
     if len(results) == 1:
         r = results[0]
-        return (
-            f"{r.meta.get('problem', '')}: N = {len(r.t)}, rho_inf = {r.meta.get('rho_inf')}, "
-            f"J = {r.objective:.6g}"
-        )
+        return f"{r.info.problem or ''}: N = {len(r.t)}, rho_inf = {r.info.rho_inf}, J = {r.objective:.6g}"
     return "shaded: pre-/post-actuation of the first run"
 
 
@@ -269,11 +266,11 @@ def phase_data(result: Result) -> dict[str, tuple[np.ndarray, np.ndarray]]:
 
 
 def _motion_nodes(result: Result) -> tuple[int, int] | None:
-    m = result.meta
-    if not all(k in m for k in ("pre", "motion")):
+    m = result.info
+    if m.motion is None:
         return None
     t0 = float(result.t[0])
-    start, end = t0 + float(m["pre"]), t0 + float(m["pre"]) + float(m["motion"])
+    start, end = t0 + m.pre, t0 + m.pre + m.motion
     return int(np.argmin(np.abs(result.t - start))), int(np.argmin(np.abs(result.t - end)))
 
 

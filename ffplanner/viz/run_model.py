@@ -53,7 +53,7 @@ def load_run(run_dir: str | Path) -> Result:
 
 # -------------------------------------------------------------------------------- robot
 def _package_dirs(result: Result, urdf: Path) -> list[str]:
-    dirs = [str(p) for p in result.meta.get("package_dirs") or []]
+    dirs = [str(p) for p in result.info.package_dirs or []]
     dirs += [str(urdf.parent), str(urdf.parent.parent)]
     try:
         dist = metadata.distribution("example-robot-data")
@@ -72,11 +72,11 @@ def robot_models(result: Result):
         ``(model, visual_model)``; ``visual_model`` has no objects if the URDF has no visuals.
 
     Raises:
-        ModelError: ``meta["urdf"]`` is absent or the URDF cannot be loaded.
+        ModelError: ``info.urdf`` is absent or the URDF cannot be loaded.
     """
     import pinocchio as pin
 
-    name = result.meta.get("urdf")
+    name = result.info.urdf
     if not name:
         raise ModelError("the run's summary has no 'urdf' entry: cannot draw the robot")
     urdf = Path(name)
@@ -123,7 +123,7 @@ def mesh_roots(result: Result, extra: Iterable[str | Path] = ()) -> list[Path]:
     """
     from ffplanner.model import robots
 
-    roots = [Path(str(result.meta.get("urdf") or ".")).resolve().parent]
+    roots = [Path(str(result.info.urdf or ".")).resolve().parent]
     try:
         roots += [Path(d).resolve() for d in robots.package_dirs()]
     except Exception:  # no example-robot-data installed
@@ -183,11 +183,11 @@ def _se3(x: float, y: float, theta: float, plane: str) -> np.ndarray:
 def _body_coordinates(result: Result, model) -> dict[str, list[int]] | None:
     """``{link: [ix, iy, itheta]}`` for absolute-coordinate results, else ``None``.
 
-    Taken from ``meta["body_coordinates"]`` or from coordinate names ``<link>.x``,
+    Taken from ``info.body_coordinates`` or from coordinate names ``<link>.x``,
     ``<link>.y``, ``<link>.theta`` (also ``_`` or ``:`` as separator).
     """
-    if result.meta.get("body_coordinates"):
-        return {str(k): [int(i) for i in v] for k, v in result.meta["body_coordinates"].items()}
+    if result.info.body_coordinates:
+        return {str(k): [int(i) for i in v] for k, v in result.info.body_coordinates.items()}
     names = list(result.coordinate_names)
     found: dict[str, dict[str, int]] = {}
     for i, n in enumerate(names):
@@ -207,8 +207,8 @@ def joint_placements(result: Result, model) -> np.ndarray:
     """World placements ``oMi`` of every Pinocchio joint at every node, shape (N, njoints, 4, 4).
 
     Minimal coordinates (``q`` has ``model.nq`` columns): forward kinematics. Absolute
-    coordinates (``meta["formulation"] == "absolute"``): each body's planar pose
-    ``(x, y, theta)`` in ``meta["plane"]`` (default ``xy``) places the joint whose child
+    coordinates (``info.formulation == "absolute"``): each body's planar pose
+    ``(x, y, theta)`` in ``info.plane`` (default ``xy``) places the joint whose child
     link it is.
 
     Raises:
@@ -218,11 +218,11 @@ def joint_placements(result: Result, model) -> np.ndarray:
 
     N = len(result.t)
     out = np.tile(np.eye(4), (N, model.njoints, 1, 1))
-    absolute = result.meta.get("formulation") == "absolute"
+    absolute = result.info.formulation == "absolute"
     bodies = _body_coordinates(result, model) if absolute or result.q.shape[1] != model.nq else None
     if bodies:
-        plane = result.meta.get("plane") or "xy"
-        at_com = result.meta.get("body_origin") == "com"  # (x, y) of the centre of mass
+        plane = result.info.plane or "xy"
+        at_com = result.info.body_origin == "com"  # (x, y) of the centre of mass
         for link, (ix, iy, ith) in bodies.items():
             f = model.frames[model.getFrameId(link)]
             fMi = np.linalg.inv(f.placement.homogeneous)
@@ -236,7 +236,7 @@ def joint_placements(result: Result, model) -> np.ndarray:
     if result.q.shape[1] != model.nq:
         raise FFPlannerError(
             f"the run's configurations have {result.q.shape[1]} coordinates but the URDF model "
-            f"{result.meta.get('urdf')} has nq = {model.nq}, and no body poses were found "
+            f"{result.info.urdf} has nq = {model.nq}, and no body poses were found "
             "(expected minimal coordinates, or absolute ones named <link>.x/.y/.theta)"
         )
     data = model.createData()
@@ -259,7 +259,7 @@ def output_paths(result: Result, model, placements: np.ndarray) -> dict[str, tup
     true place (:func:`ffplanner.viz.outputs.output_markers`: ``relative_to`` and offset
     outputs in their own frame; an orientation output at its frame's origin).
 
-    Output frames come from ``meta["output_frames"]``; if absent, an output whose name is
+    Output frames come from ``info.output_frames``; if absent, an output whose name is
     a frame of the model is taken as that frame.
     """
     return {
@@ -269,16 +269,16 @@ def output_paths(result: Result, model, placements: np.ndarray) -> dict[str, tup
 
 
 def closure_frames(result: Result) -> list[tuple[str, str]]:
-    """Frame pairs of the loop closures: ``meta["closures"]``, else the ``closures`` of the
-    run's system file (``meta["system_file"]``)."""
-    items = result.meta.get("closures")
-    if items is None and result.meta.get("system_file"):
+    """Frame pairs of the loop closures: ``info.closures``, else the ``closures`` of the
+    run's system file (``info.system_file``)."""
+    items = result.info.closures
+    if items is None and result.info.system_file:
         from ffplanner.config import load_yaml  # bounded: no aliases, size-capped
 
         try:
-            items = load_yaml(result.meta["system_file"]).get("closures")
+            items = load_yaml(result.info.system_file).get("closures")
         except FFPlannerError as exc:
-            _log.warning("%s: closures not read (%s)", result.meta["system_file"], exc)
+            _log.warning("%s: closures not read (%s)", result.info.system_file, exc)
     if not isinstance(items, list):
         items = []
     out = []

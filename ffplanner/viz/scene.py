@@ -180,7 +180,7 @@ def build_scene(vis, result: Result, mesh_dirs: Iterable[str | Path] = ()) -> Sc
     names = safe_names(model.names)
     markers = {safe_name(k): m for k, m in output_markers(result, model, placements, overlay(result)).items()}
     paths = {k: (m.desired, m.achieved) for k, m in markers.items() if m.kind == "position"}
-    plane = result.meta.get("plane")
+    plane = result.info.plane
     if plane is None:
         z = placements[:, :, 2, 3]
         plane = "xy" if np.ptp(z) < 1e-9 else None

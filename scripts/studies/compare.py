@@ -41,7 +41,7 @@ def _reference_for(against: str, sweep_dir: Path, doc: dict, rows: list[dict], r
         cache: dict[tuple, si.StableInversion] = {}
 
         def ref(row, res):
-            over = dict(res.meta.get("overrides") or {})
+            over = dict(res.info.overrides or {})
             passive = {k: v for k, v in over.items() if "." in k}
             key = tuple(sorted(passive.items()))
             if key not in cache:
@@ -98,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
         if res is None:
             continue
         beta_ref, u_ref, J_ref = ref(row, res)
-        pre, post = res.meta["pre"], res.meta["post"]
+        pre, post = res.info.pre, res.info.post
         outside = (res.t < pre) | (res.t > res.t[-1] - post)
         rec = {
             "case": row["case"],
