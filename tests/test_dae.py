@@ -229,6 +229,14 @@ def test_closure_kinds_derivatives(kind):
     lam = rng.normal(size=s.nlam)
     H = s.closure_force_derivative(q, lam)
     assert np.allclose(H, _fd(lambda z: s.closure(z)[1].T @ lam, q), atol=1e-5)
+    # Ḃv (the guess, the replay and the servo IVP share it) is Φ's second time
+    # derivative along q(t) = q + t v, where q̈ = 0
+    from ffplanner.model.closures import velocity_drift
+
+    v = rng.normal(size=s.nv)
+    h = 1e-4
+    phi_dd = (s.closure(q + h * v)[0] - 2 * phi + s.closure(q - h * v)[0]) / h**2
+    assert np.allclose(velocity_drift(s, q, v), phi_dd, atol=1e-5 * max(1.0, np.abs(phi_dd).max()))
 
 
 def test_viewer_places_absolute_bodies_like_minimal_kinematics(serial_absolute):

@@ -158,12 +158,12 @@ def _initial_acceleration(system, q, v, reference, t0):
     rhs_dyn = -system.dynamics(q, v, np.zeros(system.nv), np.zeros(system.nu))
     nv, nu, m = system.nv, system.nu, system.nlam
     if m:
-        from ffplanner.transcription.guess import _closure_drift
+        from ffplanner.model.closures import velocity_drift
 
         B = system.closure(q)[1]
         ny = J.shape[0]
         K = np.block([[M, -system.A, B.T], [J, np.zeros((ny, nu + m))], [B, np.zeros((m, nu + m))]])
-        rhs = np.concatenate([rhs_dyn, ydd[0] - drift, -_closure_drift(system, q, v)])
+        rhs = np.concatenate([rhs_dyn, ydd[0] - drift, -velocity_drift(system, q, v)])
     else:
         K = np.block([[M, -system.A], [J, np.zeros((J.shape[0], nu))]])
         rhs = np.concatenate([rhs_dyn, ydd[0] - drift])

@@ -112,3 +112,26 @@ def force_derivative(system, q: np.ndarray, lam: np.ndarray, step: float = 1e-6)
             Bm = evaluate(system, pin.integrate(model, q, -e))[1]
             H[:, k] += (Bp - Bm).T @ lw / (2 * step)
     return H
+
+
+def velocity_drift(system, q: np.ndarray, v: np.ndarray, step: float = 1e-7) -> np.ndarray:
+    """``Ḃ v``, the closures' acceleration at ``qdd = 0``, shape (m,): the difference of
+    the frames' classical accelerations for point closures; for welds (orientation rows)
+    the central difference of ``B`` along ``v`` for every row."""
+    if not system.nlam:
+        return np.zeros(0)
+    model, data = system.model, system.data
+    if all(c.kind in ("planar_point", "point") for c in system.closures):
+        pin.forwardKinematics(model, data, q, v, np.zeros(system.nv))
+        pin.updateFramePlacements(model, data)
+        parts = []
+        for c in system.closures:
+            acc = [
+                pin.getFrameClassicalAcceleration(model, data, f, pin.LOCAL_WORLD_ALIGNED).linear
+                for f in (c.frame_a_id, c.frame_b_id)
+            ]
+            parts.append((acc[0] - acc[1])[list(c.axes)])
+        return np.concatenate(parts)
+    Bp = evaluate(system, pin.integrate(model, q, step * v))[1]
+    Bm = evaluate(system, pin.integrate(model, q, -step * v))[1]
+    return (Bp - Bm) @ v / (2 * step)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from ffplanner.model.closures import velocity_drift
 from ffplanner.model.system import System
 
 
@@ -42,22 +43,7 @@ def constrained_dynamics(
         + system.D * v
     )
     phi, B = system.closure(q)
-    if all(c.kind in ("planar_point", "point") for c in system.closures):
-        pin.forwardKinematics(model, data, q, v, np.zeros(system.nv))
-        pin.updateFramePlacements(model, data)
-        parts = []
-        for c in system.closures:
-            acc = [
-                pin.getFrameClassicalAcceleration(model, data, f, pin.LOCAL_WORLD_ALIGNED).linear
-                for f in (c.frame_a_id, c.frame_b_id)
-            ]
-            parts.append((acc[0] - acc[1])[list(c.axes)])
-        bdot_v = np.concatenate(parts)
-    else:
-        eps = 1e-7
-        Bp = system.closure(pin.integrate(model, q, eps * v))[1]
-        Bm = system.closure(pin.integrate(model, q, -eps * v))[1]
-        bdot_v = (Bp - Bm) @ v / (2 * eps)
+    bdot_v = velocity_drift(system, q, v)
     m = len(phi)
     kkt = np.block([[M, B.T], [B, np.zeros((m, m))]])
     rhs = np.concatenate([system.A @ u - n, -bdot_v - 2 * omega * (B @ v) - omega**2 * phi])

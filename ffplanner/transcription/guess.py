@@ -21,6 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from ffplanner.errors import AssemblyError, SingularOutputError, StaticEquilibriumError, UnreachablePathError
+from ffplanner.model.closures import velocity_drift
 
 #: relative singular value below which the output Jacobian counts as rank-deficient
 #: (after a failed Newton solve; a solved node must be below SINGULAR_SOLVED)
@@ -82,23 +83,6 @@ def _solve_ik(
             step *= 0.5 / nrm
         q = pin.integrate(system.model, q, step)
     return q, _stacked(system, q, y_target, statics)[0]
-
-
-def _closure_drift(system, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """``Ḃ v`` of the position rows of the closures (orientation rows: 0), shape (m,)."""
-    if not system.nlam:
-        return np.zeros(0)
-    model, data = system.model, system.data
-    pin.forwardKinematics(model, data, q, v, np.zeros(system.nv))
-    pin.updateFramePlacements(model, data)
-    out = []
-    for c in system.closures:
-        aa = pin.getFrameClassicalAcceleration(model, data, c.frame_a_id, pin.LOCAL_WORLD_ALIGNED)
-        ab = pin.getFrameClassicalAcceleration(model, data, c.frame_b_id, pin.LOCAL_WORLD_ALIGNED)
-        out.append((aa.linear - ab.linear)[list(c.axes)])
-        if c.kind == "weld":
-            out.append(np.zeros(3))
-    return np.concatenate(out)
 
 
 def _closure_of_row(system, row: int) -> str:
@@ -266,7 +250,7 @@ def rigid_guess(nlp, seed: dict[str, float] | None = None) -> np.ndarray:
         V[k, cols] = pinv @ np.concatenate([nlp.yd_des[k], zeros_m])
         # the statics rows' own drift (d/dt of their Jacobian) is left out: a guess
         drift = np.concatenate(
-            [system.frame_velocity_drift(q, V[k]), _closure_drift(system, q, V[k]), np.zeros(len(statics))]
+            [system.frame_velocity_drift(q, V[k]), velocity_drift(system, q, V[k]), np.zeros(len(statics))]
         )
         QDD[k, cols] = pinv @ (np.concatenate([nlp.ydd_des[k], zeros_m]) - drift)
         if k + 1 < N:  # predictor for the next node: Newton then needs one or two steps
