@@ -43,6 +43,11 @@ class ConfigError(FFPlannerError):
             text += f" (expected {expected})"
         super().__init__(text)
 
+    def relabel(self, field: str | None, file: Any = None) -> ConfigError:
+        """The same error reported at another field (and file): a value checked by its
+        domain class, given on the command line, in a sweep or in another file."""
+        return ConfigError(self.message, file=file, field=field, expected=self.expected)
+
 
 class ModelError(FFPlannerError):
     """The robot description (URDF) cannot be loaded or is not usable."""

@@ -125,6 +125,11 @@ def test_empty_and_bad_values(task):
         validate(task, {"rho_inf": [1.5]})
     with pytest.raises(ConfigError, match=">= 0"):
         validate(task, {"damping.joint3": [-1]})
+    # checked by the class the value goes into, reported at the sweep's field
+    for name, bad in (("nodes", 2), ("rho_inf", 1.5), ("stiffness.joint3", -2.0), ("tol", -1.0)):
+        with pytest.raises(ConfigError) as info:
+            validate(task, {name: [bad]})
+        assert info.value.field == f"--param {name}"
 
 
 def test_unreachable_scheduler_fails_fast():

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from ffplanner.errors import ConfigError
 
 #: output components and their row in a frame's position or rotation vector
 AXES = {"x": 0, "y": 1, "z": 2}
@@ -67,3 +70,13 @@ class PassiveJoint:
     stiffness: float = 0.0
     damping: float = 0.0
     rest: float = 0.0
+
+    def __post_init__(self) -> None:
+        for key in ("stiffness", "damping", "rest"):
+            value = getattr(self, key)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ConfigError(f"got {value!r}", field=f"passive.{self.name}.{key}", expected="a number")
+            if key != "rest" and value < 0:
+                raise ConfigError(
+                    f"got {value!r}", field=f"passive.{self.name}.{key}", expected="a number >= 0"
+                )

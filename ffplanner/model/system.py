@@ -384,29 +384,42 @@ class System:
         [m/s² or rad/s²]."""
         return self.kinematics.velocity_drift(q, v, step)
 
+    def replace(self, **changes: Any) -> System:
+        """A copy with some of the constructor's arguments changed (``actuated``,
+        ``passive``, ``outputs``, ``name``, ...); locked joints are kept."""
+        args: dict[str, Any] = {
+            "model": self.model,
+            "actuated": list(self.actuated),
+            "passive": list(self.passive),
+            "outputs": list(self.outputs),
+            "gravity": np.array(self.model.gravity.linear),
+            "plane": self.plane,
+            "name": self.name,
+            "source": self.source,
+            "urdf": self.urdf,
+            "package_dirs": list(self.package_dirs),
+            "closures": list(self.closures),
+        }
+        unknown = set(changes) - set(args)
+        if unknown:
+            raise TypeError(f"System.replace: unknown argument(s) {sorted(unknown)}")
+        system = System(**{**args, **changes})
+        system.locked = dict(self.locked)
+        return system
+
     def with_actuated(self, joints: list[str]) -> System:
         """A copy where ``joints`` (passive here) are actuated too; their springs stay."""
-        passive = [p for p in self.passive if p.name not in joints]
         extra = [p for p in self.passive if p.name in joints]
-        system = System(
-            self.model,
-            self.actuated + [p.name for p in extra],
-            passive,
-            self.outputs,
-            gravity=self.model.gravity.linear,
-            plane=self.plane,
+        system = self.replace(
+            actuated=self.actuated + [p.name for p in extra],
+            passive=[p for p in self.passive if p.name not in joints],
             name=self.name + "+actuated",
-            source=self.source,
-            urdf=self.urdf,
-            package_dirs=self.package_dirs,
-            closures=self.closures,
         )
         for p in extra:
             jm = system.model.joints[system.model.getJointId(p.name)]
             system.K[jm.idx_v] = p.stiffness
             system.D[jm.idx_v] = p.damping
-            system._elastic = bool(np.any(system.K))
-        system.locked = dict(self.locked)
+        system._elastic = bool(np.any(system.K))
         return system
 
     # ---------------------------------------------------------------- loading

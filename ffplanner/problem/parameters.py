@@ -9,10 +9,7 @@ import math
 from dataclasses import replace
 from typing import Any
 
-import numpy as np
-
 from ffplanner.errors import ConfigError, UnknownNameError
-from ffplanner.model.system import System
 
 #: parameters every task has; per passive joint there are stiffness./damping./rest.<joint>
 GLOBAL_PARAMETERS = (
@@ -58,15 +55,8 @@ def _convert(name: str, value: Any) -> float | int | str | bool:
         raise ConfigError(f"got {value!r}", field=fld, expected="a number") from None
     if not math.isfinite(x):
         raise ConfigError(f"got {value!r}", field=fld, expected="a finite number")
-    if name in ("nodes", "max_iterations"):
-        low = 3 if name == "nodes" else 1
-        if x != int(x) or x < low:
-            raise ConfigError(f"got {value!r}", field=fld, expected=f"an integer >= {low}")
-        return int(x)
-    if name == "rho_inf" and not 0.0 <= x <= 1.0:
-        raise ConfigError(f"got {value!r}", field=fld, expected="a number in [0, 1]")
-    if name.split(".")[0] in ("stiffness", "damping", "control_regularization", "tol") and x < 0:
-        raise ConfigError(f"got {value!r}", field=fld, expected="a number >= 0")
+    if name in ("nodes", "max_iterations") and x == int(x):
+        return int(x)  # counts; their ranges are checked where they are used
     return x
 
 
@@ -112,6 +102,11 @@ def validate(task, params: dict[str, list]) -> dict[str, list]:
         if not values:
             raise ConfigError("empty value list", field=f"--param {name}", expected="at least one value")
         out[name] = [_convert(name, v) for v in values]
+        for v in out[name]:  # each value checked once, by the class it goes into
+            try:
+                _apply(task, {name: v})
+            except ConfigError as exc:
+                raise exc.relabel(f"--param {name}") from None
     return out
 
 
@@ -125,7 +120,10 @@ def apply_parameters(task, values: dict[str, Any]):
     """A copy of ``task`` with parameter ``values`` applied (passive data rebuild the
     system with :class:`~ffplanner.model.system.System`'s constructor)."""
     values = validate(task, {k: [v] for k, v in values.items()})
-    values = {k: v[0] for k, v in values.items()}
+    return _apply(task, {k: v[0] for k, v in values.items()})
+
+
+def _apply(task, values: dict[str, Any]):
     task = task.override(
         nodes=values.get("nodes"),
         rho_inf=values.get("rho_inf"),
@@ -144,28 +142,14 @@ def apply_parameters(task, values: dict[str, Any]):
         )
     passive_changes = {k: v for k, v in values.items() if "." in k}
     if passive_changes:
-        sys = task.problem.system
+        system = task.problem.system
         passive = []
-        for p in sys.passive:
+        for p in system.passive:
             changes = {
                 f: passive_changes[f"{f}.{p.name}"]
                 for f in PASSIVE_FIELDS
                 if f"{f}.{p.name}" in passive_changes
             }
             passive.append(replace(p, **changes))
-        extra = {"closures": list(sys.closures)} if getattr(sys, "closures", None) else {}
-        new = System(
-            sys.model,
-            list(sys.actuated),
-            passive,
-            list(sys.outputs),
-            gravity=np.array(sys.model.gravity.linear),
-            plane=sys.plane,
-            name=sys.name,
-            source=sys.source,
-            urdf=sys.urdf,
-            package_dirs=list(sys.package_dirs),
-            **extra,
-        )
-        task = replace(task, problem=replace(task.problem, system=new))
+        task = replace(task, problem=replace(task.problem, system=system.replace(passive=passive)))
     return task

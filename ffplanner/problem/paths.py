@@ -286,8 +286,9 @@ class Horizon:
     grid: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
-        if self.nodes < 3:
-            raise ConfigError(f"got {self.nodes} nodes", field="horizon.nodes", expected="an integer >= 3")
+        n = self.nodes
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 3:
+            raise ConfigError(f"got {n!r}", field="horizon.nodes", expected="an integer >= 3")
         for name in ("pre", "post"):
             if getattr(self, name) < 0:
                 raise ConfigError(

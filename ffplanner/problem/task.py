@@ -64,7 +64,7 @@ class Problem:
 
     def with_nodes(self, nodes: int) -> Problem:
         """The same problem on a uniform grid of ``nodes`` nodes."""
-        hz = replace(self.reference.horizon, nodes=int(nodes), grid=None)
+        hz = replace(self.reference.horizon, nodes=nodes, grid=None)
         return replace(self, reference=Reference(self.reference.paths, self.reference.law, hz))
 
     def with_grid(self, times: np.ndarray) -> Problem:
@@ -100,18 +100,20 @@ class Task:
             try:
                 task = replace(task, accuracy=replace(task.accuracy, tolerance=tol))
             except ConfigError as exc:
-                raise ConfigError(exc.message, field="--tol", expected=exc.expected) from None
+                raise exc.relabel("--tol") from None
         if nodes is not None:
-            if isinstance(nodes, bool) or int(nodes) != nodes or nodes < 3:
-                raise ConfigError(f"got {nodes!r}", field="--nodes", expected="an integer >= 3")
-            check_memory(task.problem.system, int(nodes), formulation or task.formulation, field="--nodes")
-            task = replace(task, problem=task.problem.with_nodes(int(nodes)))
+            try:
+                problem = task.problem.with_nodes(nodes)
+            except ConfigError as exc:
+                raise exc.relabel("--nodes") from None
+            check_memory(task.problem.system, nodes, formulation or task.formulation, field="--nodes")
+            task = replace(task, problem=problem)
         if rho_inf is not None:
-            if not 0.0 <= rho_inf <= 1.0:
-                raise ConfigError(f"got {rho_inf!r}", field="--rho-inf", expected="a number in [0, 1]")
-            task = replace(
-                task, transcription=replace(task.transcription, scheme=GeneralizedAlpha(float(rho_inf)))
-            )
+            try:
+                scheme = GeneralizedAlpha(rho_inf)
+            except ConfigError as exc:
+                raise exc.relabel("--rho-inf") from None
+            task = replace(task, transcription=replace(task.transcription, scheme=scheme))
         if stabilized is not None:
             task = replace(task, transcription=replace(task.transcription, stabilized=bool(stabilized)))
         if formulation is not None:
