@@ -18,7 +18,7 @@ from ffplanner.model.spec import Output, PassiveJoint
 from ffplanner.model.system import System
 from ffplanner.planner import build, plan
 from ffplanner.problem.objectives import ControlEffort, Objective, PassiveMotion
-from ffplanner.problem.paths import Arc, Hold, Horizon, Line, Path, Quintic, Reference, Septic, TimeLaw
+from ffplanner.problem.paths import Arc, Hold, Horizon, Line, PathShape, Quintic, Reference, Septic, TimeLaw
 from ffplanner.problem.task import Problem, Task, load_task
 from ffplanner.run.result import Result, write_run
 from ffplanner.solvers.sqp import Iteration, SQPOptions, SQPResult, Status, solve
@@ -45,7 +45,7 @@ __all__ = [
     "Output",
     "PassiveJoint",
     "PassiveMotion",
-    "Path",
+    "PathShape",
     "Problem",
     "Quintic",
     "Reference",

@@ -53,26 +53,26 @@ class InternalDynamics:
     """
 
     def __init__(self, problem, branch_samples: int = 801) -> None:
-        sys = problem.system
-        if sys.nlam:
+        system = problem.system
+        if system.nlam:
             raise FFPlannerError("stable inversion needs minimal coordinates (no loop closures)")
-        if not sys.is_euclidean:
+        if not system.is_euclidean:
             raise FFPlannerError("stable inversion supports Euclidean coordinates (nq == nv) only")
-        if sys.nu != sys.ny or sys.nu + len(sys.passive_v) != sys.nv:
+        if system.nu != system.ny or system.nu + len(system.passive_v) != system.nv:
             raise FFPlannerError(
                 f"stable inversion needs as many outputs as actuators and one passive "
-                f"coordinate per output deficiency; got nu = {sys.nu}, ny = {sys.ny}, "
-                f"n_passive = {len(sys.passive_v)}, nv = {sys.nv}"
+                f"coordinate per output deficiency; got nu = {system.nu}, ny = {system.ny}, "
+                f"n_passive = {len(system.passive_v)}, nv = {system.nv}"
             )
-        self.system = sys
-        self.model = sys.model
+        self.system = system
+        self.model = system.model
         self.data = self.model.createData()
         self.reference = problem.reference
         self.T = float(problem.reference.horizon.duration)
-        self.a = np.asarray(sys.actuated_v, dtype=int)
-        self.p = np.asarray(sys.passive_v, dtype=int)
+        self.a = np.asarray(system.actuated_v, dtype=int)
+        self.p = np.asarray(system.passive_v, dtype=int)
         self.np = len(self.p)
-        self.Aa = sys.A[self.a, :]
+        self.Aa = system.A[self.a, :]
         if abs(np.linalg.det(self.Aa)) < 1e-12:
             raise FFPlannerError("stable inversion needs the actuated rows of A to be invertible")
         self._cache: dict[float, np.ndarray] = {}
@@ -140,25 +140,29 @@ class InternalDynamics:
     def _terms(self, t: float, beta: np.ndarray, dbeta: np.ndarray, ref=None):
         """``q, v, w, P, M, n`` at ``(t, β, β̇)`` (see the module docstring); ``ref`` is
         ``(y_d, ẏ_d, ÿ_d)`` at ``t`` if already known."""
-        sys = self.system
+        system = self.system
         if ref is None:
             ref = tuple(x[0] for x in self.reference(np.array([t])))
         y_d, yd_d, ydd_d = ref
         q = self.configuration(t, beta, y_d)
-        _, J = sys.output_and_jacobian(q)
+        _, J = system.output_and_jacobian(q)
         Ja, Jp = J[:, self.a], J[:, self.p]
-        v = np.zeros(sys.nv)
+        v = np.zeros(system.nv)
         v[self.p] = dbeta
         v[self.a] = np.linalg.solve(Ja, yd_d - Jp @ dbeta)
-        drift = sys.frame_velocity_drift(q, v)
-        w = np.zeros(sys.nv)
+        drift = system.frame_velocity_drift(q, v)
+        w = np.zeros(system.nv)
         w[self.a] = np.linalg.solve(Ja, ydd_d - drift)
-        P = np.zeros((sys.nv, self.np))
+        P = np.zeros((system.nv, self.np))
         P[self.a] = -np.linalg.solve(Ja, Jp)
         P[self.p] = np.eye(self.np)
         M = pin.crba(self.model, self.data, q)
         M = np.triu(M) + np.triu(M, 1).T
-        n = pin.rnea(self.model, self.data, q, v, np.zeros(sys.nv)) + sys.K * (q - sys.q_rest) + sys.D * v
+        n = (
+            pin.rnea(self.model, self.data, q, v, np.zeros(system.nv))
+            + system.K * (q - system.q_rest)
+            + system.D * v
+        )
         return q, v, w, P, M, n
 
     def acceleration(self, t: float, beta: np.ndarray, dbeta: np.ndarray, ref=None) -> np.ndarray:
@@ -299,11 +303,11 @@ def _sample(sol, dyn: InternalDynamics, times: np.ndarray, rest: dict) -> Stable
     npas = dyn.np
     Z = sol.sol(times)
     beta, dbeta = Z[:npas].T, Z[npas:].T
-    sys = dyn.system
-    Q = np.empty((len(times), sys.nq))
-    V = np.empty((len(times), sys.nv))
-    QDD = np.empty((len(times), sys.nv))
-    U = np.empty((len(times), sys.nu))
+    system = dyn.system
+    Q = np.empty((len(times), system.nq))
+    V = np.empty((len(times), system.nv))
+    QDD = np.empty((len(times), system.nv))
+    U = np.empty((len(times), system.nu))
     for k, tk in enumerate(times):
         Q[k], V[k], QDD[k], U[k] = dyn.full_state(float(tk), beta[k], dbeta[k])
     h = np.diff(times)

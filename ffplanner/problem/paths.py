@@ -1,6 +1,6 @@
 """Prescribed output paths: geometric primitives, time laws and the reference ``y_d(t)``.
 
-A :class:`Path` maps the path parameter ``s ∈ [0, 1]`` to a point; a :class:`TimeLaw`
+A :class:`PathShape` maps the path parameter ``s ∈ [0, 1]`` to a point; a :class:`TimeLaw`
 maps the normalized motion time ``τ ∈ [0, 1]`` to ``s`` rest-to-rest; the
 :class:`Reference` pads the motion with pre- and post-actuation phases in which the
 output is held still, so ``y_d(t)`` is defined on the whole horizon ``[0, T]``.
@@ -57,7 +57,7 @@ def time_law(name: str) -> TimeLaw:
 
 
 # --------------------------------------------------------------------- paths
-class Path:
+class PathShape:
     """Base class: a curve ``p(s)``, ``s ∈ [0, 1]``, of dimension ``dim``.
 
     ``timed`` paths (samples in time) carry their own timing over ``t_span`` [s] instead
@@ -73,7 +73,7 @@ class Path:
 
 
 @dataclass(frozen=True)
-class Line(Path):
+class Line(PathShape):
     """Straight segment from ``start`` to ``end`` (any dimension) [m]."""
 
     start: tuple[float, ...]
@@ -91,7 +91,7 @@ class Line(Path):
 
 
 @dataclass(frozen=True)
-class Arc(Path):
+class Arc(PathShape):
     """Planar circular arc of ``radius`` [m] about ``center`` from ``start_angle`` to
     ``end_angle`` [deg], angles measured from the first axis towards the second.
     For a 2-D output the point is ``center + r (cos φ, sin φ)``."""
@@ -117,7 +117,7 @@ class Arc(Path):
 
 
 @dataclass(frozen=True)
-class Hold(Path):
+class Hold(PathShape):
     """A constant point (the output held still)."""
 
     point: tuple[float, ...]
@@ -133,7 +133,7 @@ class Hold(Path):
 
 
 @dataclass(frozen=True)
-class Arc3(Path):
+class Arc3(PathShape):
     """Circular arc in 3-D (or any dimension ≥ 2): ``center + r (cos φ e₁ + sin φ e₂)``
     with ``e₁``, ``e₂`` the orthonormalized ``axes`` (Gram–Schmidt), ``φ`` from
     ``start_angle`` to ``end_angle`` [deg]. Radius [m]."""
@@ -169,7 +169,7 @@ class Arc3(Path):
         return p, dp, ddp
 
 
-class Spline(Path):
+class Spline(PathShape):
     """C² cubic spline through waypoints (any dimension), parameterized by normalized
     cumulative chord length (``s = 0`` at the first point, 1 at the last).
 
@@ -265,7 +265,13 @@ class Samples(Spline):
         return cls(np.array(rows), timing, source=str(path))
 
 
-PATH_TYPES: dict[str, type[Path]] = {"line": Line, "arc": Arc, "hold": Hold, "spline": Spline, "csv": Samples}
+PATH_TYPES: dict[str, type[PathShape]] = {
+    "line": Line,
+    "arc": Arc,
+    "hold": Hold,
+    "spline": Spline,
+    "csv": Samples,
+}
 
 
 # ------------------------------------------------------------------- horizon
@@ -358,7 +364,7 @@ class Reference:
         horizon: pre/motion/post durations.
     """
 
-    def __init__(self, paths: list[Path], law: TimeLaw, horizon: Horizon) -> None:
+    def __init__(self, paths: list[PathShape], law: TimeLaw, horizon: Horizon) -> None:
         self.paths = list(paths)
         self.law = law
         self.horizon = horizon
