@@ -110,3 +110,49 @@ def test_sqp_backends_agree(formulation):
     assert a.iterations == k.iterations
     assert abs(a.objective - k.objective) <= 1e-9 * abs(k.objective)
     assert np.abs(a.u - k.u).max() <= 1e-6 * np.abs(k.u).max()
+
+
+def test_basis_pick_is_cached_across_solves_and_replaced_when_it_fails(serial_qp):
+    from ffplanner.solvers.qp_basis import BasisCache
+
+    nlp, H, g, A, b = serial_qp
+    cache = BasisCache()
+    first = BasisQP(nlp.var_node, nlp.row_node, cache=cache)
+    s1 = first.solve(H, g, A, b)
+    assert not first.cached_pick and cache.hits == 0
+    again = BasisQP(nlp.var_node, nlp.row_node, cache=cache)
+    s2 = again.solve(H, g, A, b)
+    assert again.cached_pick and cache.hits == 1 and (again.kkt_solves, again.basis_solves) == (0, 1)
+    assert np.array_equal(again.free, first.free)
+    assert np.abs(s2.d - s1.d).max() <= 1e-12 * np.abs(s1.d).max()
+    # no cache: every object picks its own
+    own = BasisQP(nlp.var_node, nlp.row_node, cache=None)
+    own.solve(H, g, A, b)
+    assert not own.cached_pick and cache.hits == 1
+
+
+def test_a_cached_pick_that_fails_is_replaced():
+    from ffplanner.solvers.qp_basis import BasisCache
+
+    rng = np.random.default_rng(3)
+    n, m = 12, 9
+    var_node, row_node = np.repeat(np.arange(4), 3), np.repeat(np.arange(3), 3)
+    A = sp.csc_matrix(sp.random(m, n, density=0.6, random_state=4, format="csc") + sp.eye(m, n, format="csc"))
+    A.sum_duplicates()
+    H = sp.csc_matrix(np.diag(rng.uniform(1.0, 2.0, n)))
+    g, b = rng.standard_normal(n), rng.standard_normal(m)
+    cache = BasisCache()
+    first = BasisQP(var_node, row_node, cache=cache)
+    first.solve(H, g, A, b)
+    # the same pattern with other values: a basic column of the cached pick is zero
+    A2 = A.copy()
+    j = np.setdiff1d(np.arange(n), first.free)[0]
+    A2.data[A2.indptr[j] : A2.indptr[j + 1]] = 0.0
+    d_ref, _ = _dense_reference(H, g, A2, b)
+    second = BasisQP(var_node, row_node, cache=cache)
+    s = second.solve(H, g, A2, b)
+    assert second.cached_pick and second.kkt_solves == 1 and np.allclose(s.d, d_ref, atol=1e-10)
+    third = BasisQP(var_node, row_node, cache=cache)  # finds the replacement
+    s = third.solve(H, g, A2, b)
+    assert third.cached_pick and j in third.free and third.kkt_solves == 0
+    assert np.allclose(s.d, d_ref, atol=1e-10)

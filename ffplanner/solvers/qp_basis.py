@@ -28,12 +28,19 @@ unknowns again) when they are not at rounding level. Problems with many DOF per 
 The first pick is cheap: a band LU with partial pivoting of ``Aᵀ`` (unknowns in node
 order) takes as basic the unknowns it pivots on. On the serial case it frees the same
 nodes as the null-space pick and gives ``A_B`` the same condition number (1.2e9, measured).
+Cheaper still is no pick: the bases are kept per Jacobian pattern (:class:`BasisCache`),
+so re-solves of a task, warm starts and parameter studies start from the last basis
+that held for the same pattern (checked by the residuals like any other).
 """
 
 from __future__ import annotations
 
+import hashlib
 import logging
+import threading
 import time
+from collections import OrderedDict
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
@@ -42,6 +49,78 @@ import scipy.sparse as sp
 from ffplanner.solvers.qp import BAND_MAX, KKTQP, QPSolution, canonical_csc
 
 _log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class _Basis:
+    """A pick of free unknowns and the scatter maps of its ``A_B`` (band storage) and ``A_F``."""
+
+    free: np.ndarray
+    cols: np.ndarray  # the basic unknowns in band order
+    kl: int
+    ku: int
+    sel_b: np.ndarray  # entries of A.data in A_B ...
+    pos_b: np.ndarray  # ... and where they go in the band storage
+    sel_f: np.ndarray  # entries of A.data in A_F ...
+    pos_f: np.ndarray  # ... and where they go in the (m, r + 1) right-hand sides (Fortran order)
+
+    @property
+    def ldab(self) -> int:
+        return 2 * self.kl + self.ku + 1
+
+
+class BasisCache:
+    """The bases picked for equality Jacobians, keyed by the Jacobian's sparsity pattern
+    and the node of every unknown and row, shared by the solves of one process.
+
+    The first QP of a solve otherwise picks its basis afresh (a band LU of ``Aᵀ`` and
+    the scatter maps: 2.3× the cost of a later QP); re-solves of the same task, its
+    warm starts and parameter studies have the same pattern. A cached pick is checked
+    by the residuals of the solve like any other, and replaced when it fails there.
+    """
+
+    def __init__(self, size: int = 32) -> None:
+        self.size = size
+        self._picks: OrderedDict[bytes, _Basis] = OrderedDict()
+        self._lock = threading.Lock()
+        self.hits = 0
+
+    @staticmethod
+    def key(var_node: np.ndarray, row_node: np.ndarray, A: sp.csc_matrix) -> bytes:
+        h = hashlib.blake2b(digest_size=20)
+        for arr in (var_node, row_node, A.indptr, A.indices):
+            a = np.ascontiguousarray(arr)
+            h.update(str((a.dtype.str, a.shape)).encode())
+            h.update(a.data)
+        return h.digest()
+
+    def get(self, key: bytes) -> _Basis | None:
+        with self._lock:
+            b = self._picks.get(key)
+            if b is not None:
+                self._picks.move_to_end(key)
+                self.hits += 1
+            return b
+
+    def put(self, key: bytes, basis: _Basis) -> None:
+        with self._lock:
+            self._picks[key] = basis
+            self._picks.move_to_end(key)
+            while len(self._picks) > self.size:
+                self._picks.popitem(last=False)
+
+    def discard(self, key: bytes) -> None:
+        with self._lock:
+            self._picks.pop(key, None)
+
+    def clear(self) -> None:
+        with self._lock:
+            self._picks.clear()
+            self.hits = 0
+
+
+#: the process-wide cache of :class:`BasisQP` (``BasisQP(..., cache=None)`` opts out)
+BASIS_CACHE = BasisCache()
 
 
 class BasisQP:
@@ -53,10 +132,13 @@ class BasisQP:
             (a dense ``r × r`` reduced Hessian) go to the KKT LU.
         residual_tol: relative KKT residual above which a solve is redone by the KKT LU.
         seed: seed of the random vectors that span the null space.
+        cache: where the first QP looks for a basis picked before for the same pattern
+            (and where new picks go); ``None``: pick afresh.
 
     Attributes:
         free: indices of the free unknowns (``None`` until picked).
         kkt_solves, basis_solves: how many QPs each path solved (diagnostics).
+        cached_pick: the first QP took its basis from the cache.
     """
 
     def __init__(
@@ -66,6 +148,7 @@ class BasisQP:
         max_free: int = 64,
         residual_tol: float = 1e-10,
         seed: int = 0,
+        cache: BasisCache | None = BASIS_CACHE,
     ) -> None:
         self.kkt = KKTQP(var_node, row_node)
         self.var_node = np.asarray(var_node)
@@ -75,8 +158,11 @@ class BasisQP:
         self.usable = 0 <= self.r <= max_free
         self.residual_tol = residual_tol
         self.rng = np.random.default_rng(seed)
-        self.free: np.ndarray | None = None
+        self.cache = cache
+        self.basis: _Basis | None = None
+        self._key: bytes | None = None
         self._sig: tuple | None = None
+        self._ab: np.ndarray | None = None
         self._last: tuple | None = None  # (A values, Z, transposed solve) of the last basis solve
         # the band order of the rows (by node) and each row's place in it
         self.rows = np.argsort(self.row_node, kind="stable")
@@ -84,8 +170,14 @@ class BasisQP:
         self._row_pos[self.rows] = np.arange(self.m)
         self.kkt_solves = 0
         self.basis_solves = 0
+        self.cached_pick = False
         self._bad_picks = 0
         self._lu_tried = False
+
+    @property
+    def free(self) -> np.ndarray | None:
+        """Indices of the free unknowns of the current basis (``None``: none)."""
+        return None if self.basis is None else self.basis.free
 
     # ----------------------------------------------------------------- solve
     def solve(
@@ -115,19 +207,30 @@ class BasisQP:
         H = canonical_csc(H)
         A = canonical_csc(A)
         if self.usable and not self._lu_tried:
-            # first QP: the cheap pick (partial pivoting on Aᵀ), checked by the solve itself
+            # first QP: a basis picked before for this pattern, or the cheap pick
+            # (partial pivoting on Aᵀ); either is checked by the solve itself
             self._lu_tried = True
-            free = self._free_by_lu(A)
-            if free is not None:
-                self._build_basis(A, free)
-        if self.usable and self.free is not None and self._same_pattern(A):
+            cached = None
+            if self.cache is not None:
+                self._key = self.cache.key(self.var_node, self.row_node, A)
+                cached = self.cache.get(self._key)
+            if cached is not None:
+                self._use(A, cached)
+                self.cached_pick = True
+            else:
+                free = self._free_by_lu(A)
+                if free is not None:
+                    self._build_basis(A, free)
+        if self.usable and self.basis is not None and self._same_pattern(A):
             sol = self._solve_basis(H, g, A, b, inertia_correction, inertia_tol)
             if sol is not None:
                 self.basis_solves += 1
                 sol.time_s = time.perf_counter() - t0
                 return sol
-            self.free = None  # the basis went bad: solve by KKT and pick again
+            self.basis = None  # the basis went bad: solve by KKT and pick again
             self._bad_picks += 1
+            if self.cache is not None and self._key is not None:
+                self.cache.discard(self._key)
         sol = self.kkt.solve(H, g, A, b)
         self.kkt_solves += 1
         if self.usable and sol.status == "solved":
@@ -194,7 +297,7 @@ class BasisQP:
         return np.sort(_pivot_rows(Ur))
 
     def _build_basis(self, A: sp.csc_matrix, free: np.ndarray) -> None:
-        """Band structure of ``A_B`` and the scatter maps for ``free``."""
+        """Band structure of ``A_B`` and the scatter maps for ``free`` (into the cache too)."""
         n, m = self.n, self.m
         basic = np.setdiff1d(np.arange(n), free)
         cols = basic[np.argsort(self.var_node[basic], kind="stable")]  # band order of A_B's columns
@@ -207,37 +310,54 @@ class BasisQP:
         diff = i[in_b] - j[in_b]
         kl = int(max(diff.max(initial=0), 0))
         ku = int(max(-diff.min(initial=0), 0))
-        self.kl, self.ku = kl, ku
-        self.sel_b = np.flatnonzero(in_b)
         if max(kl, ku) > BAND_MAX:
             _log.debug("basis band kl=%d ku=%d: the KKT LU solves these QPs", kl, ku)
             self.usable = False
             return
-        self.ldab = 2 * kl + ku + 1
-        self.pos_b = j[in_b] * self.ldab + (kl + ku + diff)
-        self.ab = np.zeros((self.ldab, m), order="F")
+        ldab = 2 * kl + ku + 1
         free_pos = np.full(n, -1, dtype=np.int64)
         free_pos[free] = np.arange(len(free))
         fp = free_pos[col_of]
-        self.sel_f = np.flatnonzero(fp >= 0)
-        self.pos_f = i[self.sel_f] * max(len(free), 1) + fp[self.sel_f]
-        self.cols, self.free = cols, free
-        self._sig = (A.indptr.copy(), A.indices.copy())
+        sel_f = np.flatnonzero(fp >= 0)
+        basis = _Basis(
+            free=free,
+            cols=cols,
+            kl=kl,
+            ku=ku,
+            sel_b=np.flatnonzero(in_b),
+            pos_b=j[in_b] * ldab + (kl + ku + diff),
+            sel_f=sel_f,
+            # column 0 of the right-hand sides is b; free unknown f is column f + 1
+            pos_f=(fp[sel_f] + 1) * m + i[sel_f],
+        )
+        self._use(A, basis)
+        if self.cache is not None:
+            # keyed by this A's pattern (a later QP's pattern may differ from the first's)
+            self._key = self.cache.key(self.var_node, self.row_node, A)
+            self.cache.put(self._key, basis)
         _log.debug("basis QP: %d free unknowns, A_B band kl=%d ku=%d", len(free), kl, ku)
+
+    def _use(self, A: sp.csc_matrix, basis: _Basis) -> None:
+        self.basis = basis
+        self._ab = np.zeros((basis.ldab, self.m), order="F")
+        self._sig = (A.indptr.copy(), A.indices.copy())
 
     def _factor(self, values: np.ndarray):
         """Band LU of ``A_B`` from its values; ``(solve, solve_transposed)`` or ``None``."""
-        ab = self.ab
+        B = self.basis
+        ab = self._ab
+        assert B is not None and ab is not None
         ab.fill(0.0)
-        ab.ravel(order="F")[self.pos_b] = values
-        lub, piv, info = sla.lapack.dgbtrf(ab, self.kl, self.ku, overwrite_ab=True)
+        ab.ravel(order="F")[B.pos_b] = values
+        kl, ku = B.kl, B.ku
+        lub, piv, info = sla.lapack.dgbtrf(ab, kl, ku, overwrite_ab=True)
         if info != 0:
             _log.debug("basis LU singular (info %d)", info)
             return None
-        kl, ku = self.kl, self.ku
+        trs = sla.lapack.dgbtrs
         return (
-            lambda v: sla.lapack.dgbtrs(lub, kl, ku, v, piv)[0],
-            lambda v: sla.lapack.dgbtrs(lub, kl, ku, v, piv, trans=1)[0],
+            lambda v: trs(lub, kl, ku, v, piv, overwrite_b=True)[0],
+            lambda v: trs(lub, kl, ku, v, piv, trans=1, overwrite_b=True)[0],
         )
 
     def _same_pattern(self, A: sp.csc_matrix) -> bool:
@@ -250,22 +370,23 @@ class BasisQP:
         self, H, g, A, b, inertia_correction: bool = False, inertia_tol: float = 0.0
     ) -> QPSolution | None:
         """The null-space solve; ``None`` when the LU fails or the residuals are too large."""
-        assert self.free is not None  # picked by the caller before any basis solve
-        n, m, r = self.n, self.m, len(self.free)
-        factor = self._factor(A.data[self.sel_b])
+        B = self.basis
+        assert B is not None  # picked by the caller before any basis solve
+        n, m, r = self.n, self.m, len(B.free)
+        data = A.data
+        factor = self._factor(data[B.sel_b])
         if factor is None:
             return None
         solve_b, solve_bt = factor
-        rows, cols, free = self.rows, self.cols, self.free
+        rows, cols, free = self.rows, B.cols, B.free
         # d = d_p + Z w;  Z = [−A_B⁻¹ A_F; I], d_p = [A_B⁻¹ b; 0]: r + 1 right-hand sides
         rhs = np.zeros((m, r + 1), order="F")
         rhs[:, 0] = b[rows]
-        AF = np.zeros((m, max(r, 1)))  # free columns, rows in band order
-        AF.ravel()[self.pos_f] = A.data[self.sel_f]
-        rhs[:, 1:] = AF[:, :r]
+        rhs.ravel(order="F")[B.pos_f] = data[B.sel_f]
         X = solve_b(rhs)
         Z = np.zeros((n, r))
-        Z[cols] = -X[:, 1:]
+        Z[cols] = X[:, 1:]
+        Z *= -1.0
         Z[free, np.arange(r)] = 1.0
         Hr = Z.T @ (H @ Z)
         Hr = 0.5 * (Hr + Hr.T)
@@ -273,6 +394,7 @@ class BasisQP:
         if delta:
             Hr = Hr + delta * (Z.T @ Z)
             H = (H + delta * sp.identity(n, format="csc")).tocsc()
+        AT = A.T  # CSR view, one per solve
 
         def particular(bv: np.ndarray, xb: np.ndarray | None = None) -> np.ndarray:
             dp = np.zeros(n)
@@ -293,7 +415,7 @@ class BasisQP:
             return None
 
         def residuals(d: np.ndarray, y: np.ndarray):
-            res_d, res_p = -g - H @ d - A.T @ y, b - A @ d
+            res_d, res_p = -g - H @ d - AT @ y, b - A @ d
             return (
                 res_d,
                 res_p,
@@ -311,7 +433,7 @@ class BasisQP:
         if not np.isfinite(err) or err > self.residual_tol * scale:
             _log.debug("basis QP residual %.2e (scale %.1e): redone by the KKT LU", err, scale)
             return None
-        self._last = (A.data.copy(), Z, solve_bt)
+        self._last = (data.copy(), Z, solve_bt)
         return QPSolution(
             d, y, np.zeros(0), "solved", 1, 0.0, regularization=delta, curvature_checked=inertia_correction
         )
@@ -321,7 +443,7 @@ class BasisQP:
         last = self._last
         if (
             last is None
-            or self.free is None
+            or self.basis is None
             or not self._same_pattern(A)
             or not np.array_equal(last[0], A.data)
         ):
@@ -339,10 +461,10 @@ class BasisQP:
         """``y`` with ``(Aᵀ y)_B = rhs_B`` by the last basis factorization of this ``A``
         (the free rows hold too when ``rhs`` is stationary along ``Z``), or ``None``."""
         last = self._last_for(canonical_csc(A))
-        if last is None:
+        if last is None or self.basis is None:
             return None
         y = np.empty(self.m)
-        y[self.rows] = last[2](np.asarray(rhs)[self.cols])
+        y[self.rows] = last[2](np.asarray(rhs)[self.basis.cols])
         return y
 
 
