@@ -17,19 +17,16 @@ from scipy.integrate import solve_ivp
 from ffplanner.analysis.linearization import (
     ClosedChainError,
     Linearization,
-    LQRWeights,
     closed_loop_growth,
-    default_weights,
     discretize,
     discretize_linear_hold,
     linearize,
     open_loop_growth,
     open_loop_report,
     state_deviation,
-    tracking_gains,
     transition_growth,
-    tvlqr,
 )
+from ffplanner.analysis.lqr import LQRWeights, default_weights, tracking_gains, tvlqr
 from ffplanner.analysis.replay import forward_dynamics, replay
 from ffplanner.errors import ConfigError
 from ffplanner.model.system import load_system

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 from factories import given_grid_task, serial_task
 
-from ffplanner.analysis.linearization import ClosedChainError, LQRWeights
+from ffplanner.analysis.linearization import ClosedChainError
+from ffplanner.analysis.lqr import LQRWeights
 from ffplanner.analysis.replay import (
     ReplayOptions,
     check_consistency,

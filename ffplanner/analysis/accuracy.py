@@ -28,14 +28,13 @@ import pinocchio as pin
 
 from ffplanner.analysis.accuracy_report import AccuracyReport, Level
 from ffplanner.analysis.linearization import (
-    default_weights,
     discretize,
     is_unstable,
     linearize,
     open_loop_growth,
     product_growth,
-    tvlqr,
 )
+from ffplanner.analysis.lqr import default_weights, tvlqr
 from ffplanner.analysis.refine import zigzag
 from ffplanner.errors import ConfigError
 from ffplanner.model.dynamics import constrained_dynamics, forward_dynamics

@@ -61,6 +61,7 @@ import pinocchio as pin
 from scipy.integrate import solve_ivp
 
 from ffplanner.analysis import linearization as lz
+from ffplanner.analysis.lqr import LQRWeights, tracking_gains
 from ffplanner.analysis.replay_files import (
     ReplayTrace,
     deviation_stats,
@@ -111,7 +112,7 @@ class ReplayOptions:
             of loop closures (closed-loop systems only).
         lqr: add TV-LQR feedback on the full state from the plan's linearization
             (open chains only; replaces nothing: PD gains, if any, act as well).
-        lqr_weights: its weights (default :class:`~ffplanner.analysis.linearization.LQRWeights`).
+        lqr_weights: its weights (default :class:`~ffplanner.analysis.lqr.LQRWeights`).
     """
 
     method: str = "DOP853"
@@ -123,7 +124,7 @@ class ReplayOptions:
     samples_per_interval: int = 1
     baumgarte: float = 20.0
     lqr: bool = False
-    lqr_weights: lz.LQRWeights | None = None
+    lqr_weights: LQRWeights | None = None
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -152,11 +153,11 @@ class ReplayOptions:
             )
         if not isinstance(self.lqr, bool):
             raise ConfigError(f"got {self.lqr!r}", field="lqr", expected="true or false")
-        if self.lqr_weights is not None and not isinstance(self.lqr_weights, lz.LQRWeights):
+        if self.lqr_weights is not None and not isinstance(self.lqr_weights, LQRWeights):
             raise ConfigError(
                 f"got {self.lqr_weights!r}",
                 field="lqr_weights",
-                expected="an ffplanner.analysis.linearization.LQRWeights",
+                expected="an ffplanner.analysis.lqr.LQRWeights",
             )
 
     @property
@@ -345,9 +346,9 @@ def replay(
         lin = lz.linearize(system, Q, V, U, tk)
         stats["open_loop"] = lz.open_loop_report(lin).as_dict()
         if options.lqr:
-            lqr_gains, closed_loop = lz.tracking_gains(lin, system, U, options.lqr_weights)
+            lqr_gains, closed_loop = tracking_gains(lin, system, U, options.lqr_weights)
             growth, t_growth = lz.closed_loop_growth(closed_loop, tk)
-            w = options.lqr_weights or lz.LQRWeights()
+            w = options.lqr_weights or LQRWeights()
             stats["lqr"] = {
                 "position_scale": w.position,
                 "velocity_scale": w.velocity,
