@@ -12,7 +12,8 @@ from factories import SERIAL_SYSTEM, serial_task
 
 import ffplanner
 from ffplanner.cli import main
-from ffplanner.run.export import ExportOptions, read_ros2, sample_at_rate
+from ffplanner.run.export import ExportOptions, sample_at_rate
+from ffplanner.run.export_formats import read_ros2
 
 
 @pytest.fixture(scope="module")

@@ -27,19 +27,19 @@ it is a rosbag2 folder).
 from __future__ import annotations
 
 import contextlib
-import json
 import math
 import os
 import shutil
 import stat
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
 from ffplanner.errors import ConfigError, OutputError
+from ffplanner.run.export_formats import WRITERS, Table
 from ffplanner.run.runfolder import io_error, signals_blocked, temp_name
 
 if TYPE_CHECKING:
@@ -54,15 +54,12 @@ __all__ = [
     "sample_at_rate",
     "write_export",
     "export_run",
-    "read_ros2",
 ]
 
-FORMATS = ("csv", "ros2", "npz", "json")
+FORMATS = tuple(WRITERS)
 #: most samples one export may hold (rows x columns stays within a few hundred MB)
 MAX_SAMPLES = 5_000_000
 #: the topic of the trajectory in the bag (what a joint_trajectory_controller subscribes to)
-TOPIC = "/joint_trajectory_controller/joint_trajectory"
-MSGTYPE = "trajectory_msgs/msg/JointTrajectory"
 
 
 @dataclass(frozen=True)
@@ -89,39 +86,6 @@ class ExportOptions:
             )
         if not isinstance(self.force, bool):
             raise ConfigError(f"got {self.force!r}", field="force", expected="true or false")
-
-
-@dataclass
-class Table:
-    """Samples of a plan: ``t`` (M,) [s]; ``u`` (M, nu) [N or N m]; ``q`` (M, nv) joint
-    positions as angles/lengths [rad or m]; ``v`` (M, nv) [rad/s or m/s]; ``a`` (M, nv)
-    accelerations ``qdd`` [rad/s² or m/s²]. ``units`` maps each column name to its unit."""
-
-    t: np.ndarray
-    u: np.ndarray
-    q: np.ndarray
-    v: np.ndarray
-    a: np.ndarray
-    actuator_names: list[str]
-    q_names: list[str]
-    v_names: list[str]
-    units: dict[str, str]
-    actuated_columns: list[int]  # columns of q/v/a that belong to the actuated joints
-    rate: float
-
-    def columns(self) -> list[str]:
-        """``t, u.<actuator>…, q.<joint>…, v.<joint>…, a.<joint>…``."""
-        return (
-            ["t"]
-            + [f"u.{n}" for n in self.actuator_names]
-            + [f"q.{n}" for n in self.q_names]
-            + [f"v.{n}" for n in self.v_names]
-            + [f"a.{n}" for n in self.v_names]
-        )
-
-    def matrix(self) -> np.ndarray:
-        """All columns side by side, shape (M, 1 + nu + 3 nv)."""
-        return np.column_stack([self.t, self.u, self.q, self.v, self.a])
 
 
 # ------------------------------------------------------------------ sampling
@@ -278,12 +242,6 @@ def sample_at_rate(result: Result, system: System, rate: float) -> Table:
 
 
 # ------------------------------------------------------------------- writing
-INTERPOLATION = (
-    "q, v: cubic Hermite between nodes (slopes v, qdd); u, a (= qdd): piecewise "
-    "linear, as the replay applies u"
-)
-
-
 def _check_out(path: Path, force: bool, folder: bool) -> None:
     """Refuse an output that exists (without ``force``) or that may not be replaced."""
     try:
@@ -329,7 +287,7 @@ def _is_bag(path: Path) -> bool:
 
 
 def write_export(
-    table: Table, out: str | Path, fmt: str, force: bool = False, meta: dict[str, Any] | None = None
+    table: Table, out: str | Path, fmt: str, force: bool = False, source: str | None = None
 ) -> Path:
     """Write ``table`` to ``out`` as ``fmt`` (one of :data:`FORMATS`), atomically.
 
@@ -348,13 +306,11 @@ def write_export(
     tmp = out.parent / temp_name(out.name)
     try:
         try:
+            built = tmp
             if fmt == "ros2":  # the bag is built as tmp/<name>: its .db3 carries the final name
                 os.mkdir(tmp, 0o755)
                 built = tmp / out.name
-                _write_bag(table, built, meta or {})
-            else:
-                built = tmp
-                {"csv": _write_csv, "json": _write_json, "npz": _write_npz}[fmt](table, built, meta or {})
+            WRITERS[fmt](table, built, source)
             with signals_blocked():
                 _check_out(out, force, folder=fmt == "ros2")  # it may have changed meanwhile
                 _swap(built, out)
@@ -383,110 +339,6 @@ def _swap(tmp: Path, out: Path) -> None:
         os.replace(tmp, out)
 
 
-def _header_comment(table: Table, meta: dict[str, Any]) -> str:
-    units = ", ".join(f"{c} [{table.units[c]}]" for c in table.columns())
-    src = f" of {meta['run']}" if meta.get("run") else ""
-    return (
-        f"# ffplanner export{src} at {table.rate:g} Hz; {INTERPOLATION}; continuous joints "
-        f"as angles atan2(sin, cos) unwrapped; units: {units}\n"
-    )
-
-
-def _write_csv(table: Table, path: Path, meta: dict[str, Any]) -> None:
-    with open(path, "w", encoding="utf-8", newline="") as f:
-        f.write(_header_comment(table, meta))
-        f.write(",".join(table.columns()) + "\n")
-        np.savetxt(f, table.matrix(), delimiter=",", fmt="%.12g")
-
-
-def _doc(table: Table, meta: dict[str, Any]) -> dict[str, Any]:
-    return {
-        "rate_hz": table.rate,
-        "interpolation": INTERPOLATION,
-        "units": table.units,
-        "actuator_names": table.actuator_names,
-        "q_names": table.q_names,
-        "v_names": table.v_names,
-        **{k: v for k, v in meta.items() if k == "run"},
-    }
-
-
-def _write_json(table: Table, path: Path, meta: dict[str, Any]) -> None:
-    doc = _doc(table, meta)
-    doc.update(
-        t=table.t.tolist(), u=table.u.tolist(), q=table.q.tolist(), v=table.v.tolist(), a=table.a.tolist()
-    )
-    path.write_text(json.dumps(doc) + "\n", encoding="utf-8")
-
-
-def _write_npz(table: Table, path: Path, meta: dict[str, Any]) -> None:
-    with open(path, "wb") as f:  # a file object: numpy appends no '.npz' to the name
-        np.savez(
-            f,
-            t=table.t,
-            u=table.u,
-            q=table.q,
-            v=table.v,
-            a=table.a,
-            actuator_names=np.array(table.actuator_names),
-            q_names=np.array(table.q_names),
-            v_names=np.array(table.v_names),
-            info=np.array(json.dumps(_doc(table, meta))),
-        )
-
-
-def _typestore():
-    from rosbags.typesys import Stores, get_typestore
-
-    return get_typestore(Stores.ROS2_HUMBLE)
-
-
-def _write_bag(table: Table, path: Path, meta: dict[str, Any]) -> None:
-    from rosbags.rosbag2 import Writer
-
-    ts = _typestore()
-    Traj = ts.types[MSGTYPE]
-    Point = ts.types["trajectory_msgs/msg/JointTrajectoryPoint"]
-    Header = ts.types["std_msgs/msg/Header"]
-    Time = ts.types["builtin_interfaces/msg/Time"]
-    Duration = ts.types["builtin_interfaces/msg/Duration"]
-    cols = table.actuated_columns
-    points = []
-    for i, ti in enumerate(table.t):
-        ns = int(round(float(ti) * 1e9))
-        points.append(
-            Point(
-                positions=np.ascontiguousarray(table.q[i, cols], dtype=np.float64),
-                velocities=np.ascontiguousarray(table.v[i, cols], dtype=np.float64),
-                accelerations=np.ascontiguousarray(table.a[i, cols], dtype=np.float64),
-                effort=np.ascontiguousarray(table.u[i], dtype=np.float64),
-                time_from_start=Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000),
-            )
-        )
-    # stamp 0: a joint_trajectory_controller starts a zero-stamped trajectory on receipt
-    msg = Traj(
-        header=Header(stamp=Time(sec=0, nanosec=0), frame_id=""),
-        joint_names=list(table.actuator_names),
-        points=points,
-    )
-    with Writer(path, version=8) as writer:
-        conn = writer.add_connection(TOPIC, MSGTYPE, typestore=ts)
-        writer.write(conn, 0, ts.serialize_cdr(msg, MSGTYPE))
-
-
-def read_ros2(path: str | Path) -> list[Any]:
-    """The ``JointTrajectory`` messages of a rosbag2 folder (read with ``rosbags``)."""
-    from rosbags.rosbag2 import Reader
-
-    ts = _typestore()
-    msgs = []
-    with Reader(Path(path)) as reader:
-        for conn, _stamp, raw in reader.messages():
-            if conn.msgtype == MSGTYPE:
-                msgs.append(ts.deserialize_cdr(raw, MSGTYPE))
-    return msgs
-
-
 # ----------------------------------------------------------------- one call
 def export_run(
     run_dir: str | Path,
@@ -506,5 +358,5 @@ def export_run(
     result, system, _ = system_for_run(run_dir, task=task, system_file=system_file)
     result, _ = minimal_view(result, system)
     table = sample_at_rate(result, system, options.rate)
-    write_export(table, out, options.format, options.force, meta={"run": str(run_dir)})
+    write_export(table, out, options.format, options.force, source=str(run_dir))
     return table
