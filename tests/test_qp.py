@@ -156,3 +156,25 @@ def test_a_cached_pick_that_fails_is_replaced():
     s = third.solve(H, g, A2, b)
     assert third.cached_pick and j in third.free and third.kkt_solves == 0
     assert np.allclose(s.d, d_ref, atol=1e-10)
+
+
+def test_every_registered_backend_solves_the_same_qp(serial_qp):
+    """The registry builds each backend by name; all of them find the dense solution."""
+    from ffplanner.solvers.backends import REGISTRY, QPStructure, make_backend, resolve
+    from ffplanner.solvers.qp import BACKENDS
+
+    assert set(BACKENDS) == set(REGISTRY) | {"auto"}
+    assert resolve("auto", 0) == "basis" and resolve("auto", 3) == "nullspace"
+    nlp, H, g, A, b = serial_qp
+    d_ref, _ = _dense_reference(H, g, A, b)
+    ref_value = 0.5 * d_ref @ (H @ d_ref) + g @ d_ref
+    for name in REGISTRY:
+        sol = make_backend(name, QPStructure(nlp.var_node, nlp.row_node)).solve(H, g, A, b)
+        assert sol.status == "solved", name
+        assert np.abs(A @ sol.d - b).max() < 1e-7, name
+        # the reduced Hessian is nearly flat (curvatures 1e-11 .. 1e-7): the QP's value
+        # is what every backend must reach; ProxSuite's iterate stays far in d
+        value = 0.5 * sol.d @ (H @ sol.d) + g @ sol.d
+        assert abs(value - ref_value) < 1e-6 * max(1.0, abs(ref_value)), name
+        if name != "proxsuite":
+            assert np.abs(sol.d - d_ref).max() < 1e-5 * max(1.0, np.abs(d_ref).max()), name

@@ -23,7 +23,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Protocol
 
 import numpy as np
 import proxsuite
@@ -31,7 +31,8 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
-BACKENDS = ("auto", "proxsuite", "kkt", "basis", "nullspace")  # ffplanner.solvers.qp_basis, .qp_bounds
+#: the backend names (built by :mod:`ffplanner.solvers.backends`)
+BACKENDS = ("auto", "proxsuite", "kkt", "basis", "nullspace")
 
 _log = logging.getLogger(__name__)
 
@@ -52,8 +53,15 @@ class QPBackend(Protocol):
         C: sp.spmatrix | None = None,
         lo: np.ndarray | None = None,
         up: np.ndarray | None = None,
-        **options: Any,
-    ) -> QPSolution: ...
+        eps_abs: float | None = None,
+        inertia_correction: bool = False,
+        inertia_tol: float = 0.0,
+    ) -> QPSolution:
+        """The step ``d`` and multipliers; ``eps_abs`` overrides the backend's tolerance;
+        with ``inertia_correction`` a backend that can tell the inertia of the reduced
+        Hessian makes it positive definite and reports the shift ``δ``
+        (``inertia_tol``: relative curvatures above ``−inertia_tol`` count as flat)."""
+        ...
 
 
 @dataclass

@@ -10,7 +10,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from ffplanner.solvers.qp import KKTQP, ProxSuiteQP, QPBackend, QPSolution
+from ffplanner.solvers.backends import QPStructure, make_backend, resolve
+from ffplanner.solvers.qp import QPBackend, QPSolution
 from ffplanner.solvers.sqp_measures import with_diagonal
 
 _log = logging.getLogger(__name__)
@@ -33,25 +34,16 @@ class QPBackends:
     ) -> None:
         self.nlp = nlp
         n_in = nlp.C.shape[0]
-        self.backend = ("nullspace" if n_in else "basis") if backend == "auto" else backend
+        self.backend = resolve(backend, n_in)
         self.settings = (eps_abs, mu_eq, max_iter)
         self._qps: dict[tuple, QPBackend] = {}
         self.time_s = 0.0
 
-    def _make(self):
+    def _make(self) -> QPBackend:
         nlp = self.nlp
-        n_in = nlp.C.shape[0]
-        if self.backend == "nullspace":
-            from ffplanner.solvers.qp_bounds import NullspaceQP
-
-            return NullspaceQP(nlp.var_node, nlp.row_node, n_in)
-        if self.backend == "basis":
-            from ffplanner.solvers.qp_basis import BasisQP
-
-            return BasisQP(nlp.var_node, nlp.row_node)
-        if self.backend == "proxsuite":
-            return ProxSuiteQP(nlp.n, nlp.n_eq, n_in, *self.settings)
-        return KKTQP(nlp.var_node, nlp.row_node)
+        eps_abs, mu_eq, max_iter = self.settings
+        structure = QPStructure(nlp.var_node, nlp.row_node, nlp.C.shape[0], eps_abs, mu_eq, max_iter)
+        return make_backend(self.backend, structure)
 
     @property
     def patterns(self) -> int:
