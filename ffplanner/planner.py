@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import functools
 import logging
 import time
 from dataclasses import replace
-from importlib import metadata
 
 import numpy as np
 
@@ -16,7 +14,7 @@ from ffplanner.errors import ConfigError
 from ffplanner.model.absolute import AbsoluteSystem
 from ffplanner.problem.task import Problem, Task
 from ffplanner.run.result import Result
-from ffplanner.run.run_info import RunInfo, SolverRecord
+from ffplanner.run.run_info import RunInfo, SolverRecord, package_versions
 from ffplanner.solvers import sqp
 from ffplanner.solvers.sqp import SQPOptions, Status
 from ffplanner.transcription.guess import rigid_guess
@@ -28,23 +26,6 @@ _log = logging.getLogger(__name__)
 # steps are too long for the fastest zero-dynamics mode (h ω > _RESOLVED)
 _RETRY = (Status.MAX_ITERATIONS, Status.LINE_SEARCH_FAILED)
 _RESOLVED = 0.5
-
-
-def _versions() -> dict[str, str]:
-    """Package versions for the run metadata (a fresh dict; the metadata is read once per
-    process: parsing it costs about 4 ms, a third of a solve at N = 100)."""
-    return dict(_read_versions())
-
-
-@functools.cache
-def _read_versions() -> tuple[tuple[str, str], ...]:
-    out = {}
-    for pkg in ("ffplanner", "pin", "proxsuite", "numpy", "scipy"):
-        try:
-            out[pkg] = metadata.version(pkg)
-        except metadata.PackageNotFoundError:
-            out[pkg] = "unknown"
-    return tuple(out.items())
 
 
 def build(problem: Problem, options: TranscriptionOptions | None = None) -> NLP:
@@ -119,7 +100,7 @@ def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
         system_file=None if sys.source is None else str(sys.source),
         output_frames={o.name: o.frame for o in sys.outputs},
         plane=sys.plane,
-        versions=_versions(),
+        versions=package_versions(),
         # which strategies the SQP ran (its termination test, Hessian switches, ...)
         solver=SolverRecord(
             termination=res.termination,

@@ -8,12 +8,35 @@ files are kept in :attr:`RunInfo.extra` and written back unchanged.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, fields
+from importlib import metadata
 from typing import Any
+
+#: the packages whose versions every run records
+PACKAGES = ("ffplanner", "pin", "proxsuite", "numpy", "scipy")
 
 #: planes of planar machines (and ``None`` for spatial ones)
 PLANES = (None, "xy", "xz", "yz")
+
+
+def package_versions(extra: tuple[str, ...] = ()) -> dict[str, str]:
+    """Versions of :data:`PACKAGES` and of ``extra`` (``"unknown"`` when not installed);
+    a fresh dict each call."""
+    return dict(_read_versions(PACKAGES + tuple(extra)))
+
+
+@functools.cache
+def _read_versions(names: tuple[str, ...]) -> tuple[tuple[str, str], ...]:
+    # read once per process: the metadata costs about as much as a small solve
+    out = {}
+    for pkg in names:
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = "unknown"
+    return tuple(out.items())
 
 
 class RunInfoError(ValueError):
