@@ -150,3 +150,57 @@ def test_fewer_actuators_than_output_components_is_refused(tmp_path):
         check_counts(system)
     assert (exc.value.actuators, exc.value.outputs) == (5, 6)
     assert "actuate 1 more joint" in exc.value.fix
+
+
+def test_posture_reference_seed_takes_the_actuated_seed_joints(tmp_path):
+    """``reference: seed`` pulls each actuated joint toward the initial-guess seed (the
+    passive elbow in the seed is not a posture joint); joints the seed leaves out are
+    pulled toward their neutral value. The objective measures from that reference."""
+    task = _task(
+        tmp_path,
+        [{"type": "control_effort", "weight": 1e-4}, {"type": "posture", "weight": 2.0, "reference": "seed"}],
+    )
+    posture = task.problem.objectives[1]
+    s = task.problem.system
+    assert posture.references(s) == {
+        "shoulder_lift_joint": -1.3,
+        "wrist_1_joint": -1.25,
+        "wrist_2_joint": -1.5708,
+    }
+    nlp = transcribe(task.problem, task.transcription)
+    x = rigid_guess(nlp, task.problem.seed)
+    z = nlp.split(x)
+    ref = s.q_rest.copy()
+    for j, val in posture.references(s).items():
+        ref[s.model.joints[s.model.getJointId(j)].idx_q] = val
+    act = np.asarray(s.actuated_v)
+    w = np.append(nlp.hk, 0.0)
+    expected = 2.0 * float(w @ np.sum((z["q"][:, act] - ref[act]) ** 2, axis=1)) + 1e-4 * float(
+        w @ np.sum(z["u"] ** 2, axis=1)
+    )
+    assert nlp.objective(x, regularized=False) == pytest.approx(expected, rel=1e-12)
+    # the gradient is the objective's: central differences along a random direction
+    rng = np.random.default_rng(3)
+    d = rng.standard_normal(len(x)) * 1e-3
+    fd = (nlp.objective(x + d) - nlp.objective(x - d)) / 2
+    assert nlp.objective_gradient(x) @ d == pytest.approx(fd, rel=1e-6)
+
+
+def test_posture_reference_names_unknown_joints(tmp_path):
+    with pytest.raises(ConfigError, match=r"objective\[0\].*posture joint 'elbow_joint'"):
+        _task(tmp_path, [{"type": "posture", "reference": {"elbow_joint": 1.0}}])
+
+
+def test_effort_alone_on_a_redundant_chain_warns_and_names_the_posture_term(tmp_path, caplog):
+    task = _task(tmp_path, [{"type": "passive_motion"}, {"type": "control_effort", "weight": 1e-4}])
+    nlp = transcribe(task.problem, task.transcription)
+    with caplog.at_level("WARNING", logger="ffplanner.transcription.guess"):
+        rigid_guess(nlp, task.problem.seed)
+    assert "5 actuators for 3 output components" in caplog.text
+    assert "reference: seed" in caplog.text
+    caplog.clear()
+    task = _task(tmp_path, [{"type": "control_effort"}, {"type": "posture", "reference": "seed"}])
+    nlp = transcribe(task.problem, task.transcription)
+    with caplog.at_level("WARNING", logger="ffplanner.transcription.guess"):
+        rigid_guess(nlp, task.problem.seed)
+    assert "redundant actuation" not in caplog.text

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ffplanner.errors import UnknownNameError
+from ffplanner.errors import ConfigError, UnknownNameError
 
 
 class Objective:
@@ -26,6 +26,12 @@ class Objective:
 
     def weights(self, system) -> list[tuple[str, int, float]]:
         raise NotImplementedError
+
+    def references(self, system) -> dict[str, float]:
+        """Reference values ``z^ref`` of the joints this term weighs, by joint name [rad
+        or m]; joints not listed are weighed against ``q_rest`` (passive joints: the
+        spring's rest; actuated joints: Pinocchio's neutral value)."""
+        return {}
 
 
 @dataclass(frozen=True)
@@ -72,8 +78,6 @@ class ControlEffort(Objective):
             else np.asarray(self.per_actuator, dtype=float)
         )
         if len(w) != system.nu:
-            from ffplanner.errors import ConfigError
-
             raise ConfigError(
                 f"got {len(w)} weights",
                 field="objective.per_actuator",
@@ -102,25 +106,55 @@ class JointMotion(Objective):
 
 @dataclass(frozen=True)
 class Posture(Objective):
-    """``w Σ_j (q_j − q_j^rest)²`` over actuated joints [1/rad² s or 1/m² s]: a weak pull
-    toward the neutral configuration that fixes the free directions of redundant
-    actuation (``q^rest`` of an actuated joint is Pinocchio's neutral value).
+    """``w Σ_j (q_j − q_j^ref)²`` over actuated joints [1/rad² s or 1/m² s]: a pull toward
+    a reference posture that fixes the free directions of kinematically redundant
+    actuation (more actuated joints than output components).
+
+    The reference should be the posture the task means, the branch of the initial-guess
+    seed: Pinocchio's neutral value (``q^ref`` when ``reference`` is ``None``) can be far
+    from it, even outside a joint's range (the Panda's joint 4), and a far target, like
+    the effort-optimal reconfiguration of an effort term alone, is a minimum the SQP
+    reaches only by crawling (docs/any-urdf.md).
 
     Args:
         joints: actuated joint names (all actuated joints when ``None``).
-        weight: ``w``; keep it small against the other terms (1e-3 is typical).
+        weight: ``w``; it must hold the redundant joints against the effort term's pull
+            (docs/any-urdf.md gives measured values).
+        reference: ``(joint, value)`` pairs [rad or m] of 1-DOF joints (``nq = 1``);
+            joints not listed are pulled toward their neutral value.
     """
 
     joints: tuple[str, ...] | None = None
     weight: float = 1e-3
+    reference: tuple[tuple[str, float], ...] | None = None
     name = "posture"
 
-    def weights(self, system):
+    def _chosen(self, system) -> list[str]:
         chosen = list(system.actuated) if self.joints is None else list(self.joints)
         for j in chosen:
             if j not in system.actuated:
                 raise UnknownNameError("actuated joint", j, system.actuated, field="objective.joints")
-        return JointMotion(tuple(chosen), self.weight).weights(system)
+        return chosen
+
+    def weights(self, system):
+        out = JointMotion(tuple(self._chosen(system)), self.weight).weights(system)
+        self.references(system)  # the reference is checked with the weights
+        return out
+
+    def references(self, system) -> dict[str, float]:
+        chosen = self._chosen(system)
+        out: dict[str, float] = {}
+        for j, value in self.reference or ():
+            if j not in chosen:
+                raise UnknownNameError("posture joint", j, chosen, field="objective.reference")
+            if system.model.joints[system.model.getJointId(j)].nq != 1:
+                raise ConfigError(
+                    f"joint {j!r} has no single coordinate",
+                    field=f"objective.reference.{j}",
+                    expected="a 1-DOF joint (revolute or prismatic)",
+                )
+            out[j] = float(value)
+        return out
 
 
 OBJECTIVES: dict[str, type[Objective]] = {

@@ -233,13 +233,22 @@ def _check_csv(path: FsPath, sec: Section) -> None:
                 )
 
 
-def _parse_objective(sec: Section) -> Objective:
+def _parse_objective(sec: Section, seed: dict[str, float], system: System) -> Objective:
     kind = sec.string("type", choices=list(OBJECTIVES))
-    if kind in ("passive_motion", "posture"):
+    if kind == "posture":
+        sec.check_keys(["type", "joints", "weight", "reference"])
+        joints = tuple(sec.strings("joints")) if "joints" in sec else None
+        reference = None
+        if sec.raw("reference", None) == "seed":  # the initial guess's branch
+            chosen = system.actuated if joints is None else joints
+            reference = tuple((j, v) for j, v in seed.items() if j in chosen)
+        elif "reference" in sec:
+            ref = sec.section("reference")
+            reference = tuple((j, ref.number(j)) for j in ref.keys())
+        return Posture(joints, sec.number("weight", Posture.weight, low=0.0), reference)
+    if kind == "passive_motion":
         sec.check_keys(["type", "joints", "weight"])
         joints = tuple(sec.strings("joints")) if "joints" in sec else None
-        if kind == "posture":
-            return Posture(joints, sec.number("weight", Posture.weight, low=0.0))
         return PassiveMotion(joints, sec.number("weight", 1.0, low=0.0))
     sec.check_keys(["type", "weight", "per_actuator"])
     per = tuple(sec.vector("per_actuator")) if "per_actuator" in sec else None
@@ -305,12 +314,20 @@ def load_task(path: str | FsPath, system: System | None = None) -> Task:
                 expected=f"a path for each output ({', '.join(system.output_names)})",
             )
         paths.append(_parse_path(psec.section(out.name), out.size, path.parent))
+    gsec = sec.section("initial_guess", {})
+    gsec.check_keys(["seed"])
+    seed_sec = gsec.section("seed", {})
+    seed = {}
+    for j in seed_sec.keys():
+        if j not in system.joint_names:
+            raise UnknownNameError("joint", j, system.joint_names, file=path, field=f"initial_guess.seed.{j}")
+        seed[j] = seed_sec.number(j)
     objectives: list[Objective] = []
     raw_obj = sec.raw("objective", [{"type": "passive_motion"}])
     if not isinstance(raw_obj, list) or not raw_obj:
         raise sec.error("objective", f"got {raw_obj!r}", expected="a non-empty list of terms")
     for i, item in enumerate(raw_obj):
-        obj = _parse_objective(Section(item, path, f"objective[{i}]"))
+        obj = _parse_objective(Section(item, path, f"objective[{i}]"), seed, system)
         try:
             obj.weights(system)
         except ConfigError as exc:
@@ -359,14 +376,6 @@ def load_task(path: str | FsPath, system: System | None = None) -> Task:
         line_search=solver_sec.boolean("line_search", True),
         qp_backend=solver_sec.string("qp_backend", "auto", choices=list(BACKENDS)),
     )
-    gsec = sec.section("initial_guess", {})
-    gsec.check_keys(["seed"])
-    seed_sec = gsec.section("seed", {})
-    seed = {}
-    for j in seed_sec.keys():
-        if j not in system.joint_names:
-            raise UnknownNameError("joint", j, system.joint_names, file=path, field=f"initial_guess.seed.{j}")
-        seed[j] = seed_sec.number(j)
     formulation = sec.string("formulation", "minimal", choices=list(FORMULATIONS))
     limits = parse_limits(sec.section("limits"), system) if "limits" in sec else Limits()
     rest = parse_rest(sec.raw("rest"), path) if "rest" in sec else Rest()

@@ -6,6 +6,7 @@ coordinates, ``ε_λ Σ h ‖λ‖²`` on closure multipliers); its gradient and
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
 from ffplanner.transcription.layout import NodeLayout
 from ffplanner.transcription.pattern import Pattern
@@ -16,7 +17,8 @@ class Cost:
 
     Args:
         system: the model (``q_rest``, ``elastic_displacement``).
-        objectives: the task's terms (each with ``weights(system)``).
+        objectives: the task's terms (each with ``weights(system)`` and
+            ``references(system)``).
         hk: the step of every interval [s]; eps_u, eps_lam: the regularization weights.
         massless: velocity coordinates without inertia (regularized in ``qdd``).
     """
@@ -35,10 +37,16 @@ class Cost:
         self.layout = layout
         nv, nu = layout.nv, layout.nu
         wq, wu = np.zeros(nv), np.zeros(nu)
+        # the configuration the q terms measure from: q_rest, except where a term gives
+        # its own reference (a posture)
+        self.q_ref = np.array(system.q_rest, dtype=float)
         for term in objectives:
             for block, idx, w in term.weights(system):
                 (wq if block == "q" else wu)[idx] += w
+            for joint, value in term.references(system).items():
+                self.q_ref[system.model.joints[system.model.getJointId(joint)].idx_q] = value
         self.wq, self.wu = wq, wu
+        self._ref_is_rest = bool(np.array_equal(self.q_ref, system.q_rest))
         # Eq. (11): Σ_{k=1}^{N-1} h_k L(x_k) (each node weighted by the interval it starts)
         self.node_weight = np.append(hk, 0.0)
         # weight of node k in the regularization sums ε Σ h ‖·‖²: its interval's step,
@@ -48,10 +56,13 @@ class Cost:
         self.massless = massless
 
     def displacement(self, q: np.ndarray) -> np.ndarray:
-        """The elastic displacement ``e`` of every node (N, nv)."""
+        """``e = q ⊖ q_ref`` of every node (N, nv): the elastic displacement, and for
+        posture terms the distance from their reference."""
         if self.layout.euclidean:
-            return q - self.system.q_rest
-        return np.array([self.system.elastic_displacement(qk) for qk in q])
+            return q - self.q_ref
+        if self._ref_is_rest:
+            return np.array([self.system.elastic_displacement(qk) for qk in q])
+        return np.array([pin.difference(self.system.model, self.q_ref, qk) for qk in q])
 
     def u_weights(self, regularized: bool = True) -> np.ndarray:
         """Weights of ``u²`` per node (N, nu): the objective's, on nodes ``k < N`` (Eq. 11),

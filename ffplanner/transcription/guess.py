@@ -17,11 +17,15 @@ the output's own unit) means a target out of reach.
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 import pinocchio as pin
 
 from ffplanner.errors import AssemblyError, SingularOutputError, StaticEquilibriumError, UnreachablePathError
 from ffplanner.model.closures import velocity_drift
+
+_log = logging.getLogger(__name__)
 
 #: relative singular value below which the output Jacobian counts as rank-deficient
 #: (after a failed Newton solve; a solved node must be below SINGULAR_SOLVED)
@@ -190,6 +194,26 @@ def _unreachable(system, k: int, t: float, err: np.ndarray, statics: np.ndarray)
     )
 
 
+def _warn_effort_only(system, wq: np.ndarray) -> None:
+    """Warn when kinematic redundancy (an open chain with more actuators than output
+    components) is weighed by control effort alone: the self-motion is then weighed
+    only through the torques it changes, and the effort-optimal posture is a far
+    reconfiguration (on the redundant Panda, gravity torques halved with joint 6 pushed
+    past its range) that the SQP approaches by crawling (docs/any-urdf.md)."""
+    if system.nlam or system.nu <= system.ny or np.all(wq[system.actuated_v] > 0):
+        return
+    _log.warning(
+        "redundant actuation: %d actuators for %d output components, and no objective term "
+        "weighs the actuated joints' posture: the %d free direction(s) of the motion are fixed "
+        "only by the control effort, whose optimum can be far from the initial guess (the SQP "
+        "then crawls); add {type: posture, weight: 1.0, reference: seed} to the task's "
+        "'objective' to keep the motion near the seed's branch",
+        system.nu,
+        system.ny,
+        system.nu - system.ny,
+    )
+
+
 def rigid_guess(nlp, seed: dict[str, float] | None = None) -> np.ndarray:
     """The quasi-static initial iterate for ``nlp`` (flat, length ``nlp.n_store``).
 
@@ -221,6 +245,7 @@ def rigid_guess(nlp, seed: dict[str, float] | None = None) -> np.ndarray:
     if m:  # a redundant closure is named before the counts it spoils
         check_closures(system, q)
     check_counts(system, nlp.problem.objectives)
+    _warn_effort_only(system, nlp.wq)
     Q = np.empty((N, system.nq))
     V = np.zeros((N, system.nv))
     QDD = np.zeros((N, system.nv))

@@ -410,9 +410,9 @@ def check_counts(system, objectives=None) -> None:
             f"redundant actuation: {nu} actuators for {s} output components "
             f"({m} closure rows) leave {nu - s} direction(s) of the controls free, and no "
             "objective term weighs them",
-            fix="add {type: control_effort, weight: 1.0e-4} to the task's 'objective' "
-            "(in Python also ffplanner.problem.objectives.Posture), or remove actuators (lock "
-            "joints with 'locked:' in system.yaml)",
+            fix="add {type: control_effort, weight: 1.0e-4} and, on an open chain, "
+            "{type: posture, weight: 1.0, reference: seed} to the task's 'objective', or "
+            "remove actuators (lock joints with 'locked:' in system.yaml)",
             **counts,
         )
 

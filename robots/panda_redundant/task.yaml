@@ -11,7 +11,8 @@ paths:
          end: [0.4160414, 0.30070472, 0.37539075]}
 objective:
   - {type: passive_motion, joints: [panda_joint3], weight: 1.0}
-  - {type: control_effort, weight: 1.0e-4}                      # [1/N^2 m^2 s]
+  - {type: control_effort, weight: 1.0e-4}                      # [1/N^2 s]
+  - {type: posture, weight: 1.0, reference: seed}               # [1/rad^2 s]
 initial_guess:
   # the start pose's branch [rad]
   seed: {panda_joint1: 0.0, panda_joint2: -0.3, panda_joint3: 0.6, panda_joint4: -2.0,
