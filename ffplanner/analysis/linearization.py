@@ -220,7 +220,7 @@ def discretize(lin: Linearization) -> tuple[np.ndarray, np.ndarray]:
     aug = np.zeros((len(Am), nx + nu, nx + nu))
     aug[:, :nx, :nx] = h * Am
     aug[:, :nx, nx:] = h * Bm
-    e = sla.expm(aug)  # one batched call: the per-interval loop cost 1.6 ms each
+    e = sla.expm(aug)  # one batched call: a Python loop over the intervals costs far more
     return e[:, :nx, :nx].copy(), e[:, :nx, nx:].copy()
 
 

@@ -120,6 +120,8 @@ class AbsoluteSystem:
         n = self.nq
         self._body = {j: nj + 3 * (j - 1) for j in range(1, nj + 1)}  # offset of (x, y, θ)
         self._lever = {}
+        # per joint: (placement in the parent body, its angle, revolute?) (see _joint_constraints)
+        self._jinfo: dict[int, tuple[Any, float, bool]] = {}
         mass = np.zeros(n)
         g = np.asarray(model.gravity.linear, dtype=float)
         self.gravity_force = np.zeros(n)
@@ -153,14 +155,14 @@ class AbsoluteSystem:
         # (expression, rows): a translation _Expr2, or ("ang", θ index, offset) for angles
         self._out: list[tuple[Any, Any]] = []
         for o in self.outputs:
-            if getattr(o, "relative_to", None) is not None:
+            if o.relative_to is not None:
                 raise ConfigError(
                     f"output '{o.name}' is relative to frame '{o.relative_to}'",
                     file=minimal.source,
                     field=f"outputs.{o.name}.relative_to",
                     expected="world-frame outputs for the absolute formulation",
                 )
-            if getattr(o, "kind", "position") == "orientation":
+            if o.kind == "orientation":
                 if tuple(o.components) != ("z",):
                     raise ConfigError(
                         f"output '{o.name}' uses {list(o.components)}",
@@ -232,7 +234,6 @@ class AbsoluteSystem:
         th0 = math.atan2(R[1, 0], R[0, 0])
         kind = jm.shortname()
         s = j - 1  # joint coordinate index
-        self._jinfo = getattr(self, "_jinfo", {})
         if kind in ("JointModelRZ",):
             axis, rev = None, True
         elif kind == "JointModelRevoluteUnaligned" and abs(abs(jm.axis[2]) - 1) < 1e-12:
