@@ -112,6 +112,34 @@ def test_stall_after_a_cycle_of_medium_steps_switches_too():
     assert np.allclose(on.x, SOLUTION, atol=1e-8)
 
 
+@pytest.mark.parametrize("gn_reg", [1e-3, 1e-6])
+def test_damped_gauss_newton_is_the_last_resort_without_the_exact_hessian(gn_reg):
+    """Without an exact Hessian (as with the stabilized servo constraints) Gauss-Newton
+    crawls on the circle; the damped strategy takes over at the stall and reaches the
+    solution, stopping on the first-order test with the QP's multipliers, which must hold
+    at the returned point."""
+    x0 = np.array([0.0, -1.0])
+    t = circle(gn_reg)
+    t.exact_hessian_available = False
+    off = sqp.solve(t, x0, sqp.SQPOptions(max_iterations=50, damping=False))
+    assert off.status is sqp.Status.MAX_ITERATIONS and off.damped_steps == 0
+    on = sqp.solve(t, x0, sqp.SQPOptions(max_iterations=50))
+    assert on.converged and on.termination == "tolerance"
+    assert on.strategy == "gauss-newton-damped" and on.switches[0][1] == on.strategy
+    assert on.damped_steps > 0 and on.max_damping > 0
+    assert np.allclose(on.x, SOLUTION, atol=1e-6)
+    grad_l = t.objective_gradient(on.x) + t.jac_(on.x).T @ on.y
+    assert np.abs(grad_l).max() <= sqp.SQPOptions().tol_stationarity
+    assert np.abs(t.constraints(on.x)).max() <= sqp.SQPOptions().tol_constraint
+
+
+def test_damped_gauss_newton_waits_for_the_default_strategies():
+    """Where the exact Hessian cures the stall, the damped strategy is never tried."""
+    on = sqp.solve(circle(1e-3), np.array([0.0, -1.0]), sqp.SQPOptions(max_iterations=40))
+    assert on.converged and on.damped_steps == 0
+    assert all(sw[1] != "gauss-newton-damped" for sw in on.switches)
+
+
 class Fickle(Toy):
     """A Toy whose exact Hessian is right for its first two evaluations (the strategy
     trial) and useless afterwards (flat: every step is huge)."""
@@ -133,7 +161,9 @@ def test_a_strategy_that_stalls_on_probation_is_abandoned():
     r = sqp.solve(
         t,
         np.array([0.0, -1.0]),
-        sqp.SQPOptions(max_iterations=25),
+        # the damped Gauss-Newton strategy (the last resort after a failed probation) off:
+        # the probation alone is under test here
+        sqp.SQPOptions(max_iterations=25, damping=False),
         callback=lambda rec: calls.__setitem__(rec.iteration, t.exact_calls),
     )
     k = r.hessian_switch_iteration
@@ -326,6 +356,8 @@ def test_elastic_arm_needs_the_switch():
         ("acceptable_constraint", 0.0),
         ("inertia_tolerance", 1.0),
         ("hessian_switch", "yes"),
+        ("damping", "yes"),
+        ("damping_initial", 0.0),
     ],
 )
 def test_bad_options_name_the_field(field, value):

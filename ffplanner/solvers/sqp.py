@@ -24,221 +24,32 @@ ill-conditioned problems with default settings (docs/solver.md):
 
 from __future__ import annotations
 
-import enum
 import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 
-from ffplanner.errors import ConfigError
-from ffplanner.solvers.qp import BACKENDS, QPSolution
+from ffplanner.solvers.qp import QPSolution
 from ffplanner.solvers.sqp_measures import Scales, with_diagonal
+from ffplanner.solvers.sqp_options import (
+    STRATEGIES,
+    TERMINATIONS,
+    Iteration,
+    SQPOptions,
+    SQPResult,
+    Status,
+)
 from ffplanner.solvers.sqp_steps import Accepted, LineSearch, QPBackends, curvature_loop, line_search
 
 _log = logging.getLogger(__name__)
 
+# the last resort where the other strategies stall (docs/solver.md)
+DAMPED = "gauss-newton-damped"
 
-class Status(enum.StrEnum):
-    """How a solve ended."""
-
-    CONVERGED = "converged"
-    MAX_ITERATIONS = "max_iterations"
-    LINE_SEARCH_FAILED = "line_search_failed"
-    QP_FAILED = "qp_failed"
-    INFEASIBLE = "infeasible"
-    # the SQP converged, but the plan is not trustworthy: its estimated output error is
-    # above the tolerance (a node or time cap was hit) or its controls oscillate from node
-    # to node (the grid does not resolve the fast zero dynamics); see docs/accuracy.md
-    UNRESOLVED = "unresolved"
-
-
-#: the Hessian strategies: (model of ``NLP.lagrangian_hessian``, inertia correction)
-STRATEGIES = {
-    "gauss-newton": ("gauss-newton", False),
-    "exact": ("exact", False),
-    "exact-corrected": ("exact", True),
-}
-
-#: which test ended a solve (:attr:`SQPResult.termination`)
-TERMINATIONS = ("tolerance", "acceptable", "max_iterations", "line_search", "qp_failed", "infeasible")
-
-
-@dataclass(frozen=True)
-class SQPOptions:
-    """SQP settings.
-
-    Attributes:
-        max_iterations: QP solves at most.
-        tol_constraint: bound on ``‖c‖∞`` (and on inequality violation) at convergence.
-        tol_stationarity: bound on ``‖∇f + ∇cᵀ y + Cᵀ z‖∞ / max(1, ‖∇f‖∞)``.
-        acceptable_constraint: bound on the *scaled* violation ``max |c_i| / s_i`` for an
-            acceptable stop, ``s_i = max(1, Σ_j |∂c_i/∂x_j| |x_j|)`` the size of row i's terms.
-        acceptable_stationarity: bound on the stationarity measure of
-            ``tol_stationarity``, with the QP's multipliers, for an acceptable stop.
-        acceptable_iterations: consecutive iterations without progress (the KKT error
-            shrinking by less than 10 %) at an acceptable point before stopping there, and
-            only once the exact Hessian has been tried from the stall (when available); a
-            failed line search or the iteration cap at an acceptable point stops at once.
-        hessian_switch: try the other Hessian strategies when the current one stalls
-            (the exact Lagrangian Hessian, plain and inertia-corrected, when the NLP has
-            it: not with the stabilized servo constraints); ``False``: the task's model
-            throughout.
-        switch_after: consecutive stalled iterations (a step shorter than 1/4, or the
-            KKT error shrinking by less than 10 %) before the other strategies are tried
-            (and before a strategy on probation is given up); they are also tried when
-            the KKT error has not shrunk 10-fold in ``3 switch_after`` iterations (slow
-            linear convergence, or a cycle of medium steps).
-        inertia_correction: offer the exact Hessian with ``H + δ I`` (the reduced
-            Hessian made positive definite) as a strategy; it is also the fallback when
-            the plain exact step's line search fails.
-        inertia_tolerance: curvatures above ``−inertia_tolerance`` times the reduced
-            Hessian's largest count as flat, not negative, in the inertia correction.
-        qp_eps_abs: ProxSuite absolute accuracy far from the solution; near it the QP
-            is asked for ``clip(0.01 ‖c‖∞, qp_eps_min, qp_eps_abs)``.
-        qp_eps_min: the tightest QP accuracy asked for.
-        qp_mu_eq: ProxSuite equality proximal parameter (small: near-exact equalities).
-        qp_max_iter: ProxSuite iteration cap per QP.
-        line_search: Armijo backtracking on the ℓ1 merit (off: full steps).
-        armijo: sufficient-decrease constant; backtrack: step reduction factor;
-        min_step: smallest step length tried before failing.
-        second_order_correction: when the full step is rejected, try it once more with a
-            second-order correction before backtracking (cures the Maratos effect).
-        qp_backend: ``"auto"`` (``"basis"`` without inequality rows, ``"nullspace"`` with
-            them), ``"basis"`` (null-space solve on a basis of the equality Jacobian,
-            :mod:`ffplanner.solvers.qp_basis`), ``"nullspace"`` (the basis solve + a dense reduced
-            QP for the bounds, :mod:`ffplanner.solvers.qp_bounds`), ``"kkt"`` (banded KKT LU) or
-            ``"proxsuite"`` (sparse ProxSuite; see :mod:`ffplanner.solvers.qp`).
-    """
-
-    max_iterations: int = 50
-    tol_constraint: float = 1e-10
-    tol_stationarity: float = 1e-7
-    acceptable_constraint: float = 1e-8
-    acceptable_stationarity: float = 1e-6
-    acceptable_iterations: int = 3
-    hessian_switch: bool = True
-    switch_after: int = 3
-    inertia_correction: bool = True
-    inertia_tolerance: float = 1e-3
-    qp_eps_abs: float = 1e-9
-    qp_eps_min: float = 1e-13
-    qp_mu_eq: float = 1e-9
-    qp_max_iter: int = 1000
-    line_search: bool = True
-    armijo: float = 1e-4
-    backtrack: float = 0.5
-    min_step: float = 1e-8
-    qp_backend: str = "auto"
-    second_order_correction: bool = True
-
-    def __post_init__(self) -> None:
-        for name in ("max_iterations", "acceptable_iterations", "switch_after"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ConfigError(f"got {v!r}", field=f"solver.{name}", expected="an integer >= 1")
-        for name in (
-            "tol_constraint",
-            "tol_stationarity",
-            "qp_eps_abs",
-            "qp_mu_eq",
-            "acceptable_constraint",
-            "acceptable_stationarity",
-        ):
-            if not getattr(self, name) > 0:
-                raise ConfigError(
-                    f"got {getattr(self, name)!r}", field=f"solver.{name}", expected="a number > 0"
-                )
-        for name in ("hessian_switch", "inertia_correction", "line_search", "second_order_correction"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(
-                    f"got {getattr(self, name)!r}", field=f"solver.{name}", expected="true or false"
-                )
-        if self.qp_backend not in BACKENDS:
-            raise ConfigError(
-                f"got {self.qp_backend!r}",
-                field="solver.qp_backend",
-                expected="one of " + ", ".join(BACKENDS),
-            )
-        if not 0 <= self.inertia_tolerance < 1:
-            raise ConfigError(
-                f"got {self.inertia_tolerance!r}",
-                field="solver.inertia_tolerance",
-                expected="a number in [0, 1)",
-            )
-        if not 0 < self.backtrack < 1 or not 0 < self.armijo < 0.5:
-            raise ConfigError("backtrack must be in (0, 1) and armijo in (0, 0.5)", field="solver")
-
-
-@dataclass
-class Iteration:
-    """One SQP iteration's log line."""
-
-    iteration: int
-    objective: float
-    constraint_violation: float
-    stationarity: float
-    step_length: float
-    qp_iterations: int
-    qp_time_s: float
-    merit: float
-
-
-@dataclass
-class SQPResult:
-    """What the SQP returns: the last iterate, its multipliers, the history and which
-    strategies ran.
-
-    Attributes:
-        termination: the test that ended the solve (one of :data:`TERMINATIONS`):
-            ``"tolerance"`` (``tol_constraint`` and ``tol_stationarity`` met),
-            ``"acceptable"`` (the scaled tolerances met where the iterates stalled), or
-            what stopped it otherwise.
-        hessian: the Hessian model of the last step (``"gauss-newton"`` or ``"exact"``).
-        hessian_switch_iteration: the first iteration whose step was taken with the
-            exact Hessian although the task asked for Gauss–Newton (``None``: none).
-        strategy: the Hessian strategy of the last step, one of :data:`STRATEGIES`.
-        switches: ``(iteration, strategy)`` each time the strategy changed.
-        strategy_trials: steps computed with another strategy to compare (at stalls
-            and failed line searches).
-        soc_steps: accepted second-order-correction steps; soc_trials: attempted ones.
-        regularized_qps: QPs solved with an inertia correction ``δ > 0``;
-        max_regularization: the largest ``δ`` used.
-        scaled_constraint_violation: the acceptable test's violation at the last iterate
-            (each row divided by the size of its terms, :mod:`ffplanner.solvers.sqp_measures`).
-        stationarity_qp: the stationarity measure of ``tol_stationarity`` at the last
-            iterate with the multipliers of the QP solved there (the iterate's own
-            multipliers lag behind them after short steps).
-    """
-
-    x: np.ndarray
-    y: np.ndarray
-    z: np.ndarray
-    status: Status
-    iterations: int
-    history: list[Iteration] = field(default_factory=list)
-    solve_time_s: float = 0.0
-    qp_time_s: float = 0.0
-    eval_time_s: float = 0.0
-    constraint_violation: float = np.inf
-    stationarity: float = np.inf
-    termination: str = "max_iterations"
-    hessian: str = "gauss-newton"
-    hessian_switch_iteration: int | None = None
-    strategy: str = "gauss-newton"
-    switches: list[tuple[int, str]] = field(default_factory=list)
-    strategy_trials: int = 0
-    soc_steps: int = 0
-    soc_trials: int = 0
-    regularized_qps: int = 0
-    max_regularization: float = 0.0
-    scaled_constraint_violation: float = np.inf
-    stationarity_qp: float = np.inf
-
-    @property
-    def converged(self) -> bool:
-        return self.status is Status.CONVERGED
+# the contracts live in sqp_options; importing them from here keeps working
+__all__ = ["STRATEGIES", "TERMINATIONS", "Iteration", "SQPOptions", "SQPResult", "Status", "solve"]
 
 
 @dataclass
@@ -304,8 +115,10 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
     strategy = nlp.options.hessian
     available = [strategy]
     if opts.hessian_switch and nlp.exact_hessian_available:
-        available = [s for s in STRATEGIES if s != "exact-corrected" or opts.inertia_correction]
-    out.strategy, out.hessian = strategy, STRATEGIES[strategy][0]
+        available = ["gauss-newton", "exact"] + (["exact-corrected"] if opts.inertia_correction else [])
+    if opts.hessian_switch and opts.damping and strategy == "gauss-newton":
+        available.append(DAMPED)
+    out.strategy, out.hessian = strategy, STRATEGIES[strategy].model
     eval_time = 0.0
     it = 0
     stalled = 0  # consecutive iterations without progress (for the strategy trials)
@@ -314,6 +127,8 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
     floor_trial = False  # the other strategies were tried since the iterates reached it
     kkt_prev = np.inf
     delta_prev = 0.0  # last inertia correction (the next one starts from a third of it)
+    damping = opts.damping_initial  # the damped strategy's δ / max |H_ii|
+    damped_step = False  # the last step was a damped one
 
     def in_viol(xv):
         if n_in == 0:
@@ -347,10 +162,17 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
 
     def qp_step(name: str) -> _Step:
         nonlocal eval_time, delta_prev
-        model, correct = STRATEGIES[name]
+        spec = STRATEGIES[name]
+        correct = spec.inertia_correction
         te = time.perf_counter()
-        H = nlp.lagrangian_hessian(x, y, model=model)
+        H = nlp.lagrangian_hessian(x, y, model=spec.model)
         eval_time += time.perf_counter() - te
+        if spec.damped:
+            # Levenberg–Marquardt: δ I bounds the steps along the flat directions of the
+            # reduced Hessian, where the undamped model's steps leave its validity
+            delta = damping * max(1e-300, float(np.abs(H.diagonal()).max(initial=0.0)))
+            H = with_diagonal(H, delta)
+            out.max_damping = max(out.max_damping, delta)
         lo_x, up_x = bounds_at(x)
         eps = min(opts.qp_eps_abs, max(opts.qp_eps_min, 0.01 * viol))
         if correct:
@@ -418,7 +240,7 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
         strategy, stalled = probe.previous, 0
         kkts.clear()
         out.switches.append((it, f"{strategy} (back to iteration {probe.iteration})"))
-        out.strategy, out.hessian = strategy, STRATEGIES[strategy][0]
+        out.strategy, out.hessian = strategy, STRATEGIES[strategy].model
         _log.info(
             "iteration %d: the trial strategy stalled; back to iteration %d with %s",
             it,
@@ -456,6 +278,13 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
         stalled = 0 if (progress and step >= 0.25) or it == 0 else stalled + 1
         kkt_prev = kkt
         kkts.append(kkt)
+        if damped_step:
+            # δ follows the steps: a short step means the model was trusted too far, a
+            # full step without progress is a drift along the flat directions (the
+            # violation it makes undoes the progress), a full step with progress earns
+            # a longer reach
+            factor = 10.0 if step < 1.0 else (1.0 / 3.0 if progress else 3.0)
+            damping = min(opts.damping_max, max(opts.damping_min, damping * factor))
         w = 3 * opts.switch_after
         slow = len(kkts) > w and kkt > 0.1 * kkts[-w - 1]
         if it >= opts.max_iterations:
@@ -481,6 +310,19 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
         # an iterate that satisfies the scaled tolerances with the QP's multipliers and
         # no longer makes progress is at the noise floor of the problem's conditioning
         at_floor = acceptable(sol.y, sol.z if n_in else z)
+        if (
+            strategy == DAMPED
+            and viol <= opts.tol_constraint
+            and out.stationarity_qp <= opts.tol_stationarity
+        ):
+            # the damped steps are short along the flat directions, so the iterate's own
+            # multipliers lag behind; the QP's multipliers at this iterate satisfy the
+            # first-order conditions to the tolerances (g + Jᵀy = −(H + δ I) d, whose
+            # null-space part is the projected gradient whatever δ is)
+            y, z = sol.y, (sol.z if n_in else z)
+            out.y, out.z = y, z
+            status, term = Status.CONVERGED, "tolerance"
+            break
         idle = idle + 1 if at_floor and not progress else 0
         floor_trial = floor_trial and at_floor
         untried = probe is not None or (
@@ -494,10 +336,10 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
         rho = max(rho, 1.1 * float(np.max(np.abs(sol.y), initial=0.0)) + 1e-8)
         search(main)
         steps = [main]
+        damp_ok = DAMPED in available and strategy != DAMPED
         if (
             probe is None
-            and strategy != "exact-corrected"
-            and len(available) > 1
+            and ((strategy != "exact-corrected" and len(available) > 1) or damp_ok)
             and (stalled >= opts.switch_after or slow or main.accepted is None)
         ):
             # the current strategy stalls (or its step is useless): compute the exact
@@ -531,8 +373,28 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
                 if st.sol.status == "solved":
                     search(st)
                     steps.append(st)
+            exhausted = (
+                strategy != "gauss-newton"
+                or "exact" not in available
+                or all(st.accepted is None for st in steps)
+            )
+            if damp_ok and exhausted:
+                # the default strategies stall (the exact Hessian was kept and stalls in
+                # turn, or failed its probation) or none of their steps is accepted: the
+                # damped Gauss-Newton step, the last resort (no probation: it is kept
+                # while its δ adapts)
+                st = qp_step(DAMPED)
+                out.strategy_trials += 1
+                if st.sol.status == "solved":
+                    search(st)
+                    steps.append(st)
             best = min(steps, key=lambda st: st.merit)
-            if best is not main and best.accepted is not None and strategy == "gauss-newton":
+            if (
+                best is not main
+                and best.accepted is not None
+                and strategy == "gauss-newton"
+                and best.strategy != DAMPED
+            ):
                 probe = _Probation(saved, strategy, tuple(tried), it, kkt)
         best = min(steps, key=lambda st: st.merit)
         if best.accepted is None:
@@ -554,15 +416,17 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
             strategy = best.strategy
             out.switches.append((it, strategy))
             if (
-                STRATEGIES[strategy][0] == "exact"
+                STRATEGIES[strategy].model == "exact"
                 and out.hessian_switch_iteration is None
                 and nlp.options.hessian == "gauss-newton"
             ):
                 out.hessian_switch_iteration = it
             _log.info("iteration %d: the %s step lowers the merit most; continuing with it", it, strategy)
-        out.strategy, out.hessian = strategy, STRATEGIES[strategy][0]
+        out.strategy, out.hessian = strategy, STRATEGIES[strategy].model
         sol, acc = best.sol, best.accepted
         out.soc_steps += acc.soc
+        damped_step = best.strategy == DAMPED
+        out.damped_steps += damped_step
         last_qp = sum(st.sol.time_s for st in steps)
         qp_iters = sol.iterations
         it += 1
