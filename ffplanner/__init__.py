@@ -24,6 +24,7 @@ from ffplanner.run.result import Result, write_run
 from ffplanner.solvers.sqp import Iteration, SQPOptions, SQPResult, Status, solve
 from ffplanner.transcription.nlp import NLP, TranscriptionOptions, transcribe
 from ffplanner.transcription.scheme import GeneralizedAlpha
+from ffplanner.transcription.warm import WarmStart
 
 __version__ = "0.1.0"
 
@@ -61,6 +62,7 @@ __all__ = [
     "TranscriptionOptions",
     "UnknownNameError",
     "UnreachablePathError",
+    "WarmStart",
     "__version__",
     "build",
     "load_task",

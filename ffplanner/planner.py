@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 
 from ffplanner.analysis.accuracy import AccuracyOptions, Level, estimate, oscillations, report
-from ffplanner.analysis.refine import MIN_SPLIT, grid_from_steps, interpolate_plan, refined_grid
+from ffplanner.analysis.refine import MIN_SPLIT, grid_from_steps, refined_grid
 from ffplanner.errors import ConfigError
 from ffplanner.model.absolute import AbsoluteSystem
 from ffplanner.problem.task import Problem, Task
@@ -19,6 +19,7 @@ from ffplanner.solvers import sqp
 from ffplanner.solvers.sqp import SQPOptions, Status
 from ffplanner.transcription.guess import rigid_guess
 from ffplanner.transcription.nlp import NLP, TranscriptionOptions, transcribe
+from ffplanner.transcription.warm import WarmStart
 
 _log = logging.getLogger(__name__)
 
@@ -175,6 +176,7 @@ def plan(
     callback=None,
     accuracy: AccuracyOptions | None = None,
     level_callback=None,
+    warm_start: Result | WarmStart | None = None,
 ) -> Result:
     """Plan the feed-forward for ``problem`` (or a loaded :class:`Task`).
 
@@ -188,6 +190,11 @@ def plan(
     Args:
         callback: called with each SQP :class:`~ffplanner.solvers.sqp.Iteration`.
         level_callback: called with ``(level, nodes, uniform)`` before each solve.
+        warm_start: a previous plan (a :class:`Result`, or a :class:`WarmStart` for a
+            time shift) to start from instead of the rigid guess: the same task with a
+            moved path, changed parameters or a shifted horizon. It is interpolated onto
+            the grid; when the grid is refined and the plan spans the same horizon, the
+            first level is solved on the plan's own (refined) grid.
 
     Returns a :class:`Result` whatever the outcome; check ``result.converged``.
 
@@ -207,6 +214,10 @@ def plan(
     t_start = time.perf_counter()
     levels: list[Level] = []
     warm = None
+    if warm_start is not None:
+        warm = warm_start if isinstance(warm_start, WarmStart) else WarmStart.from_result(warm_start)
+        if accuracy.refine and warm.same_span(problem.reference.horizon.times):
+            problem = problem.with_grid(warm.t)
     advice = None
     while True:
         if level_callback is not None:
@@ -275,7 +286,7 @@ def plan(
             if why is None:
                 problem = problem.with_grid(new_t)
                 # an oscillating plan is an artefact: no start for the finer grid
-                warm = None if est.oscillations else (nlp, x)
+                warm = None if est.oscillations else WarmStart.from_iterate(nlp, x)
                 continue
             reason = _unresolved_reason(est, err, accuracy, why, model_system, advice)
             result.status = Status.UNRESOLVED
@@ -304,7 +315,7 @@ def plan(
         return result
 
 
-def _solve_level(problem: Problem, options, solver, callback, warm, advice):
+def _solve_level(problem: Problem, options, solver, callback, warm: WarmStart | None, advice):
     """Build, guess (the rigid guess, or the coarser plan interpolated), solve."""
     t0 = time.perf_counter()
     nlp = build(problem, options)
@@ -315,10 +326,12 @@ def _solve_level(problem: Problem, options, solver, callback, warm, advice):
 
             nlp.horizon_advice = check_horizon(nlp, x0)
     else:
-        old, x_old = warm
-        arrays = interpolate_plan(nlp.system.model, nlp.euclidean, old.t, old.split(x_old), nlp.t)
-        x0 = nlp.join(**arrays)
-        nlp.horizon_advice = old.horizon_advice
+        x0 = warm.iterate(nlp)
+        nlp.horizon_advice = warm.advice
+        if warm.advice is None and nlp.system.nlam == 0:
+            from ffplanner.analysis.zero_dynamics import check_horizon
+
+            nlp.horizon_advice = check_horizon(nlp, x0)
     setup = time.perf_counter() - t0
     _log.info(
         "NLP: %d variables, %d equality rows, %d inequality rows; setup %.3f s",
@@ -379,7 +392,9 @@ def _optimized(
             solver or SQPOptions(),
             max_iterations=min((solver or SQPOptions()).max_iterations, _OPTIMIZE_ITERATIONS),
         )
-        cand, nlp2, _ = _solve_level(problem.with_grid(t), options, quick, callback, (nlp, x), None)
+        cand, nlp2, _ = _solve_level(
+            problem.with_grid(t), options, quick, callback, WarmStart.from_iterate(nlp, x), None
+        )
         err2, est2 = float("nan"), None
         if cand.converged:
             est2 = estimate(

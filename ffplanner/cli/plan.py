@@ -14,6 +14,7 @@ from ffplanner.problem.task import load_task
 from ffplanner.progress import bar
 from ffplanner.run.result import Result, write_run
 from ffplanner.run.run_info import SolverRecord
+from ffplanner.transcription.warm import WarmStart
 
 _log = logging.getLogger(__name__)
 
@@ -46,6 +47,21 @@ def register(sub) -> None:
         "generalized-alpha, scheme.stabilized: true)",
     )
     p.add_argument("--formulation", help="override the formulation (minimal | absolute)")
+    p.add_argument(
+        "--warm-start",
+        metavar="RUN",
+        help="start from the plan of a previous run folder (or its result.npz) instead of "
+        "the rigid guess: the same task with a moved path, changed parameters or another "
+        "grid; with refinement on and the same horizon, solved on that plan's grid first",
+    )
+    p.add_argument(
+        "--warm-shift",
+        type=float,
+        default=0.0,
+        metavar="SECONDS",
+        help="with --warm-start: time t of this task starts from the previous plan at "
+        "t + SECONDS (a receding horizon; default 0)",
+    )
     p.add_argument(
         "--robot",
         help="use this example-robot-data robot (e.g. ur5, panda) with the "
@@ -117,6 +133,7 @@ def run(args) -> int:
     )
     if args.classical:
         return _classical(task)
+    warm = _warm_start(args.warm_start, args.warm_shift) if args.warm_start else None
     # a bar over the refinement levels on a terminal only; the table goes above it
     levels = bar(
         task.accuracy.max_levels if task.accuracy.tolerance > 0 else 1,
@@ -144,7 +161,7 @@ def run(args) -> int:
         levels.update(1, note=f"level {k}: N = {nodes}")
 
     with levels:
-        result = plan(task, callback=progress, level_callback=level)
+        result = plan(task, callback=progress, level_callback=level, warm_start=warm)
         levels.finish()
     s = result.summary()
     lines = [
@@ -172,6 +189,15 @@ def run(args) -> int:
     print("\n".join(lines))
     print(f"run folder: {out}")
     return 0
+
+
+def _warm_start(run: str, shift: float) -> WarmStart:
+    """The start from a run folder (its ``result.npz``) or a ``result.npz`` itself."""
+    path = Path(run)
+    npz = path / "result.npz" if path.is_dir() else path
+    if not npz.is_file():
+        raise ConfigError(f"{run}: no result.npz there", field="--warm-start", expected="a run folder")
+    return WarmStart.from_result(Result.load(npz), time_shift=shift, source="--warm-start")
 
 
 def _solver_line(record: SolverRecord | None) -> str:
