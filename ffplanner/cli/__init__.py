@@ -15,7 +15,7 @@ import sys
 from ffplanner.errors import FFPlannerError
 
 #: subcommand modules, in the order ``--help`` lists them
-COMMANDS = ("plan", "view", "plot", "replay", "export", "sweep", "bench", "inspect")
+COMMANDS = ("plan", "view", "plot", "replay", "export", "sweep", "inspect")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -24,7 +24,7 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ffplanner",
         description="Feed-forward control of underactuated multibody systems (Bastos, "
-        "Seifried & Brüls 2013): plan, view, plot, replay, export, sweep, bench.",
+        "Seifried & Brüls 2013): plan, view, plot, replay, export, sweep, inspect.",
     )
     parser.add_argument("--version", action="version", version=f"ffplanner {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")

@@ -1,9 +1,9 @@
-#!/usr/bin/env python
+#!/usr/bin/env python3
 """What one constraint + Jacobian evaluation costs in ffplanner's transcription against
 the bare Pinocchio calls it needs, per node (serial task). Tells the owner of
 transcription.py / system.py how much the per-node Python layer costs.
 
-    python scripts/bench/eval_floor.py [--nodes 100] [--repeats 20]
+    python3 -m benchmarks.eval_floor [--nodes 100] [--repeats 20]
 """
 
 import argparse
@@ -13,7 +13,7 @@ import time
 import numpy as np
 import pinocchio as pin
 
-from ffplanner.bench import SERIAL_TASK
+from benchmarks.common import SERIAL_TASK
 from ffplanner.problem.task import load_task
 from ffplanner.transcription.guess import rigid_guess
 from ffplanner.transcription.nlp import transcribe

@@ -1,8 +1,8 @@
-#!/usr/bin/env python
+#!/usr/bin/env python3
 """Profile one ffplanner solve of the serial task (cProfile; pyinstrument is not
 installed here): where the time goes, by function, and the SQP's own split.
 
-    python scripts/bench/profile_ffplanner.py [--nodes 100] [--repeats 10] [--top 25]
+    python3 -m benchmarks.profile_ffplanner [--nodes 100] [--repeats 10] [--top 25]
 """
 
 import argparse
@@ -10,7 +10,7 @@ import cProfile
 import io
 import pstats
 
-from ffplanner.bench import SERIAL_TASK
+from benchmarks.common import SERIAL_TASK
 from ffplanner.planner import plan
 from ffplanner.problem.task import load_task
 
