@@ -31,9 +31,9 @@ def _at(rep: dict[str, Any], nodes: int) -> dict[str, Any] | None:
     return next((g for g in rep.get("peers", []) if g["nodes"] == nodes), None)
 
 
-def _times(r: float) -> str:
+def _times(r: float, peer: str) -> str:
     """A ratio peer / ffplanner in words."""
-    return f"ffplanner {r:.2f}× faster" if r >= 1 else f"the peer {1 / r:.2f}× faster"
+    return f"ffplanner {r:.2f}× faster" if r >= 1 else f"{peer} {1 / r:.2f}× faster"
 
 
 def targets(rep: dict[str, Any]) -> str:
@@ -99,6 +99,11 @@ def targets(rep: dict[str, Any]) -> str:
     return "\n".join(rows)
 
 
+def _qp_share(grp: dict[str, Any]) -> str:
+    r = _runs(grp)["acados"]
+    return f"{100 * r['extra'].get('acados_time_qp_s', 0.0) / r['solve_s']:.0f} %"
+
+
 def reading(rep: dict[str, Any]) -> str:
     """The comments under the peers' table, with this report's numbers."""
     groups = rep.get("peers", [])
@@ -120,16 +125,34 @@ def reading(rep: dict[str, Any]) -> str:
             + " SQP iterations (ffplanner: "
             + each("ffplanner", lambda g: str(_runs(g)["ffplanner"]["iterations"]))
             + "). **Solver call alone**: "
-            + each("acados", lambda g: f"N = {g['nodes']} {_times(g['ratios']['acados']['solve'])}")
+            + each("acados", lambda g: f"N = {g['nodes']} {_times(g['ratios']['acados']['solve'], 'acados')}")
             + ". **Repeated solve** (acados re-sets its guess, ffplanner transcribes anew and "
             "computes its guess every time): "
-            + each("acados", lambda g: f"N = {g['nodes']} {_times(g['ratios']['acados']['total'])}")
+            + each("acados", lambda g: f"N = {g['nodes']} {_times(g['ratios']['acados']['total'], 'acados')}")
             + ". **From scratch** acados first generates and compiles C code ("
             + each("acados", lambda g: f"{_runs(g)['acados']['extra'].get('codegen_s', 0):.1f} s")
             + " of its build): "
             + each("acados", lambda g: f"{g['ratios']['acados']['scratch']:.0f}×")
             + " ffplanner's time, setup-dominated ratios that say what one plan costs a user, "
             "not how fast either solver is."
+        )
+    if all("acados_time_qp_s" in _runs(g).get("acados", {}).get("extra", {}) for g in groups):
+        lines.append(
+            "- acados spends "
+            + each("acados", _qp_share)
+            + " of its solve in HPIPM ("
+            + each("acados", lambda g: str(_runs(g)["acados"]["extra"].get("qp_iterations", "?")))
+            + " interior-point iterations in all): 19 states and 7 controls per stage with 7 "
+            "nonlinear equalities, where ffplanner's null-space QP works in the 8 directions "
+            "the constraints leave free."
+        )
+    if all("ffplanner" in _runs(g) and "plan_wall_s" in _runs(g)["ffplanner"]["extra"] for g in groups):
+        lines.append(
+            "- ffplanner's `plan` also estimates every plan's output error (the true dynamics "
+            "driven by the planned u, propagated along the plan's linearization), which no peer "
+            "does: the whole call took "
+            + each("ffplanner", lambda g: f"{_runs(g)['ffplanner']['extra']['plan_wall_s'] * 1e3:.0f} ms")
+            + f" (last repeat) at N = {Ns}, not counted in the table."
         )
     if all("casadi_sx" in _runs(g) for g in groups):
         lines.append(
@@ -172,8 +195,11 @@ def page(rep: dict[str, Any]) -> str:
         "",
         f"## Results ({rep.get('started', '?')}, wall time {rep.get('wall_time_s', 0):.0f} s)",
         "",
-        f"Machine: {m.get('cpus', '?')} cores shared with other jobs while it ran"
-        + (f" (load average {load[0]:.1f} at the start)" if load else "")
+        f"Machine: {m.get('cpus', '?')} cores shared with other jobs (other agents' tests and builds)"
+        + (f", load average {load[0]:.1f} at the start" if load else "")
+        + (f" and {m['load_average_end'][0]:.1f} at the end" if load and "load_average_end" in m else "")
+        + ": a load above the core count slows every solver alike, but makes single figures up "
+        "to 2–3× those of a quiet machine"
         + "; versions: "
         + ", ".join(f"{k} {v}" for k, v in rep.get("versions", {}).items())
         + ".",

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from collections.abc import Callable
@@ -111,6 +112,7 @@ def run_benchmarks(
     if "dof" in sections:
         rep["dof"] = dof_scaling(cfg.dof_segments, cfg.dof_nodes, cfg.dof_repeats, progress)
     rep["wall_time_s"] = time.perf_counter() - t0
+    rep["machine"]["load_average_end"] = list(os.getloadavg())
     return rep
 
 

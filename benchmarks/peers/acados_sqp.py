@@ -229,6 +229,7 @@ class AcadosSQP(Peer):
         t1 = time.perf_counter()
         status = self.solver.solve()
         t2 = time.perf_counter()
+        stat = {k: float(np.asarray(self.solver.get_stats(k)).ravel()[0]) for k in ("time_tot", "time_qp")}
         X = np.array([self.solver.get(k, "x") for k in range(self.nodes)])
         servo = np.array([np.asarray(self.out(X[k, :4])).ravel() for k in range(self.nodes)]) - self.yd
         return Sample(
@@ -239,7 +240,9 @@ class AcadosSQP(Peer):
             t2 - t1,
             {
                 "status": int(status),
-                "acados_time_tot_s": float(np.asarray(self.solver.get_stats("time_tot")).ravel()[0]),
+                "acados_time_tot_s": stat["time_tot"],
+                "acados_time_qp_s": stat["time_qp"],
+                "qp_iterations": int(np.sum(np.asarray(self.solver.get_stats("qp_iter")))),
                 "max_servo_error": float(np.max(np.abs(servo))),
                 "max_abs_u": np.abs(X[:, 16:19]).max(axis=0).tolist(),
                 "hpipm_mode": self.hpipm_mode,

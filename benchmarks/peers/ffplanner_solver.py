@@ -12,8 +12,11 @@ from ffplanner.problem.task import Task, load_task
 
 
 def plan_sample(task: Task) -> Sample:
-    """One :func:`~ffplanner.plan` of ``task``: setup = transcription + rigid guess."""
+    """One :func:`~ffplanner.plan` of ``task``: setup = transcription + rigid guess.
+    ``plan_wall_s`` is the whole call, which also estimates the plan's output error."""
+    t0 = time.perf_counter()
     res = plan(task)
+    wall = time.perf_counter() - t0
     return Sample(
         res.objective,
         res.iterations,
@@ -25,6 +28,7 @@ def plan_sample(task: Task) -> Sample:
             "eval_s": res.timings["eval_time_s"],
             "max_servo_error": res.residuals["max_servo_error"],
             "max_abs_u": [float(x) for x in res.info.max_abs_u],
+            "plan_wall_s": wall,
         },
     )
 
