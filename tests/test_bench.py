@@ -18,7 +18,7 @@ import pytest
 from factories import given_grid_task
 
 from benchmarks import common, peers
-from benchmarks.compare import compare_serial, group
+from benchmarks.compare import compare_serial, group, ratios
 from benchmarks.docs_writer import MARKERS, page, targets
 from benchmarks.report import markdown
 from benchmarks.run import BenchConfig, main
@@ -96,6 +96,41 @@ def test_acados_solves_ffplanners_discretization():
     assert ac.extra["max_servo_error"] < 1e-9
     assert np.allclose(ac.extra["max_abs_u"], ff.extra["max_abs_u"], rtol=1e-5)
     assert ac.extra["codegen_s"] > 0 and ac.build_s >= ac.extra["codegen_s"]
+
+
+def test_acados_trajectory_is_ffplanners():
+    """Node by node, acados' β and u are ffplanner's (the same discretization, not only
+    the same J); its cold start is set anew, so a second solve repeats the first."""
+    _require("acados")
+    from benchmarks.peers.acados_sqp import AcadosSQP
+
+    nodes = 60
+    res = plan(given_grid_task(common.SERIAL_TASK).override(nodes=nodes))
+    peer = AcadosSQP(nodes)
+    try:
+        peer.build()
+        first, second = peer.solve(), peer.solve()
+        X = np.array([peer.solver.get(k, "x") for k in range(nodes)])
+    finally:
+        peer.close()
+    assert first.converged and first.iterations == second.iterations
+    assert second.objective == pytest.approx(first.objective, rel=1e-12)
+    assert np.allclose(X[:, :4], res.q, atol=1e-7)
+    assert np.allclose(X[:, 16:19], res.u, rtol=1e-5, atol=1e-6 * np.abs(res.u).max())
+    assert peer.workdir is None
+
+
+def test_ratios_and_setup_dominated_from_known_runs():
+    from benchmarks.common import Run
+
+    def run(name, setup, solve, build, first):
+        return Run(name, 100, 1.0, 4, True, setup, solve, setup + solve, 3, build, build + first)
+
+    ra = ratios([run("ffplanner", 0.01, 0.02, 0.0, 0.03), run("peer", 0.001, 0.04, 2.0, 0.021)])
+    assert ra["peer"]["solve"] == pytest.approx(2.0)
+    assert ra["peer"]["total"] == pytest.approx(0.041 / 0.03)
+    assert ra["peer"]["scratch"] == pytest.approx(2.021 / 0.03)
+    assert ra["peer"]["setup_dominated"] and not ra["ffplanner"]["setup_dominated"]
 
 
 def test_missing_peer_is_skipped_with_the_reason(monkeypatch):
