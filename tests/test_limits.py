@@ -243,7 +243,7 @@ def test_rest_rows_jacobian_fd(task, coords):
     n_rest = 4 if coords == "all" else 1
     assert nlp.row["rest_start"].stop - nlp.row["rest_start"].start == n_rest
     z = nlp.split(x)
-    assert np.allclose(c[nlp.row["rest_end"]], z["v"][-1, nlp.rest_v])
+    assert np.allclose(c[nlp.row["rest_end"]], z["v"][-1, nlp.rest_v[1]])
     d = rng.standard_normal(nlp.n)
     eps = 1e-6
     fd = (nlp.constraints(x + eps * d) - nlp.constraints(x - eps * d)) / (2 * eps)

@@ -134,3 +134,55 @@ def test_an_unreachable_target_gives_the_distance_in_the_output_unit(tmp_path):
         _guess(ffplanner.load_task(tmp_path / "r" / "task.yaml").override(tol=0))
     assert exc.value.unit == "m" and exc.value.output == "tool" and exc.value.residual > 1.5
     assert exc.value.component == "x"
+
+
+def test_rest_start_and_end_take_their_own_coordinates(tmp_path):
+    """``rest: {start: all, end: passive}``: every velocity vanishes at the first node,
+    only the elastic joints' at the last; ``coordinates`` stays the default of ``true``."""
+    from ffplanner.problem.limits import Rest, parse_rest
+
+    assert parse_rest({"start": "all", "end": "passive"}, None) == Rest(True, True, "all", "passive")
+    assert parse_rest({"start": True, "end": "all", "coordinates": "passive"}, None) == Rest(
+        True, True, "passive", "all"
+    )
+    assert parse_rest({"end": True, "coordinates": "passive"}, None) == Rest(False, True, "passive")
+    task = ffplanner.load_task(ROOT / "robots" / "ur5_static" / "task.yaml").override(tol=0)
+    nlp, z = _guess(task)
+    rows = nlp.row
+    assert rows["rest_start"].stop - rows["rest_start"].start == nlp.system.nv
+    assert rows["rest_end"].stop - rows["rest_end"].start == len(nlp.system.passive_v)
+    x = nlp.join(**z)
+    x = x + 1e-3 * np.random.default_rng(4).standard_normal(x.size)
+    c, zz = nlp.constraints(x), nlp.split(x)
+    assert np.array_equal(c[rows["rest_start"]], zz["v"][0])
+    assert np.array_equal(c[rows["rest_end"]], zz["v"][-1, nlp.system.passive_v])
+    with pytest.raises(ffplanner.ConfigError, match="rest.end"):
+        parse_rest({"end": "some"}, None)
+
+
+def _zigzag(u: np.ndarray) -> np.ndarray:
+    """Per actuator: 95th percentile of |u_k − (u_{k−1} + u_{k+1})/2| over max |u|."""
+    return np.percentile(np.abs(u[1:-1] - 0.5 * (u[:-2] + u[2:])), 95, axis=0) / np.abs(u).max(axis=0)
+
+
+@pytest.mark.slow
+def test_ur5_static_plan_starts_and_ends_in_the_static_equilibrium():
+    """The default plan of the gravity-loaded UR5 with an elastic elbow: converged, at rest
+    in the guess's static equilibrium at the start and with the elbow at rest at the end,
+    smooth controls, and weak PD on top keeps the tool within 1 mm, a tenth of PD alone."""
+    from ffplanner.analysis.replay import ReplayOptions, replay
+
+    task = ffplanner.load_task(ROOT / "robots" / "ur5_static" / "task.yaml")
+    r = ffplanner.plan(task)
+    assert r.converged, r.status
+    _, z = _guess(task.override(tol=0))
+    assert np.abs(r.q[0] - z["q"][0]).max() < 1e-3  # the pose the statics give [rad]
+    assert np.abs(r.v[0]).max() < 1e-9 and np.abs(r.v[-1, task.problem.system.passive_v]).max() < 1e-9
+    assert np.all(_zigzag(r.u) <= 0.15), _zigzag(r.u)
+    s, ref = task.problem.system, task.problem.with_grid(r.t).reference
+    opts = dict(kp=100.0, kd=20.0, samples_per_interval=4)
+    ff_pd = replay(r, s, ReplayOptions(**opts), reference=ref)
+    pd = replay(r, s, ReplayOptions(**opts, feedforward=False), reference=ref, check=False)
+    for out in ("tool", "tool_rot"):
+        assert ff_pd.max_deviation(out) <= 1e-3
+        assert ff_pd.max_deviation(out) <= 0.1 * pd.max_deviation(out)

@@ -188,12 +188,20 @@ class Rest:
     start: bool = False
     end: bool = False
     coordinates: str = "all"
+    #: the last node's coordinates when they differ from the first's (``None``: the same);
+    #: a start at rest in static equilibrium and a free actuated end is ``coordinates="all"``,
+    #: ``end_coordinates="passive"``
+    end_coordinates: str | None = None
 
     def __post_init__(self) -> None:
-        if self.coordinates not in ("all", "passive"):
-            raise ConfigError(
-                f"got {self.coordinates!r}", field="rest.coordinates", expected="all or passive"
-            )
+        for name in ("coordinates", "end_coordinates"):
+            value = getattr(self, name)
+            if value not in ("all", "passive") and not (name == "end_coordinates" and value is None):
+                raise ConfigError(f"got {value!r}", field=f"rest.{name}", expected="all or passive")
+
+    def at(self, end: bool) -> str:
+        """Which coordinates rest at the first (``end=False``) or the last node."""
+        return (self.end_coordinates or self.coordinates) if end else self.coordinates
 
 
 @dataclass
@@ -334,14 +342,24 @@ def parse_limits(sec: Section, system) -> Limits:
 
 
 def parse_rest(raw: Any, file: Any) -> Rest:
-    """Read the task's ``rest: {start: bool, end: bool, coordinates: all|passive}``."""
+    """Read the task's ``rest: {start: bool|all|passive, end: bool|all|passive,
+    coordinates: all|passive}`` (a string for ``start`` or ``end`` turns that end on with
+    its own coordinates)."""
     sec = Section(raw if isinstance(raw, Mapping) else raw, file, "rest")
     sec.check_keys(["start", "end", "coordinates"])
-    return Rest(
-        sec.boolean("start", False),
-        sec.boolean("end", False),
-        sec.string("coordinates", "all", choices=["all", "passive"]),
-    )
+    coords = sec.string("coordinates", "all", choices=["all", "passive"])
+    ends: dict[str, str | None] = {}
+    on: dict[str, bool] = {}
+    for key in ("start", "end"):
+        if isinstance(sec.raw(key, False), str):
+            ends[key] = sec.string(key, choices=["all", "passive"])
+            on[key] = True
+        else:
+            ends[key] = None
+            on[key] = sec.boolean(key, False)
+    start_coords = ends["start"] or coords
+    end_coords = ends["end"] or coords
+    return Rest(on["start"], on["end"], start_coords, None if end_coords == start_coords else end_coords)
 
 
 def violation(rows: InequalityRows, x: np.ndarray) -> float:

@@ -252,16 +252,18 @@ class NLP:
             # the generalized-alpha velocities drift off the constraint at O(h))
             R.add("start_clos", "first", m)
         rest = getattr(self.problem, "rest", None)
-        # rest rows: the velocities of the coordinates in self.rest_v vanish at node 1 / N
-        self.rest_v = (
-            np.arange(nv)
-            if rest is None or rest.coordinates == "all"
-            else np.asarray(self.system.passive_v, dtype=int)
-        )
+        # rest rows: the velocities of the coordinates in self.rest_v[0] vanish at node 1,
+        # those in self.rest_v[1] at node N
+        passive = np.asarray(self.system.passive_v, dtype=int)
+
+        def resting(end: bool) -> np.ndarray:
+            return passive if rest is not None and rest.at(end) == "passive" else np.arange(nv)
+
+        self.rest_v = (resting(False), resting(True))
         if rest is not None and rest.start:
-            R.add("rest_start", "first", len(self.rest_v))
+            R.add("rest_start", "first", len(self.rest_v[0]))
         if rest is not None and rest.end:
-            R.add("rest_end", "last", len(self.rest_v))
+            R.add("rest_end", "last", len(self.rest_v[1]))
         self.rows = R
         self.row = R.slices
         self.n_eq = R.n_eq

@@ -25,7 +25,7 @@ class SchemeRows:
         scheme: GeneralizedAlpha,
         hk: np.ndarray,
         gamma_k: np.ndarray,
-        rest_v: np.ndarray,
+        rest_v: tuple[np.ndarray, np.ndarray],
         stabilized: bool,
     ) -> None:
         self.system = system
@@ -75,9 +75,9 @@ class SchemeRows:
             P.add("ga_q1", rq[:, :, None], c1("q")[:, None, :])
         if self.stabilized:
             P.add("ga_q_nu1", rq[:, :, None], L.cols("nu")[1:, None, :])
-        for key, node in (("rest_start", 0), ("rest_end", N - 1)):
+        for key, node, rv_ in (("rest_start", 0, self.rest_v[0]), ("rest_end", N - 1, self.rest_v[1])):
             if key in self.rows:
-                entries.append((key, self.rows.rows(key), L.cols("v")[node, self.rest_v], 1.0))
+                entries.append((key, self.rows.rows(key), L.cols("v")[node, rv_], 1.0))
         for name, r, cc, val in entries:
             P.add(name, r, cc)
             const[name] = np.broadcast_to(val, r.shape).ravel()
@@ -91,9 +91,9 @@ class SchemeRows:
             c[row["start"]] = z["a"][0] - z["qdd"][0]
         c[row["ga"]] = self.ga_residual(z, ggl).ravel()
         if "rest_start" in row:
-            c[row["rest_start"]] = z["v"][0, self.rest_v]
+            c[row["rest_start"]] = z["v"][0, self.rest_v[0]]
         if "rest_end" in row:
-            c[row["rest_end"]] = z["v"][-1, self.rest_v]
+            c[row["rest_end"]] = z["v"][-1, self.rest_v[1]]
 
     def ga_residual(self, z: dict[str, np.ndarray], ggl: np.ndarray | None = None) -> np.ndarray:
         """The generalized-α residuals of every interval, shape (N − 1, 3, nv)."""

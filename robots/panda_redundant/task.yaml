@@ -17,3 +17,6 @@ initial_guess:
   # the start pose's branch [rad]
   seed: {panda_joint1: 0.0, panda_joint2: -0.3, panda_joint3: 0.6, panda_joint4: -2.0,
          panda_joint5: 0.0, panda_joint6: 1.9, panda_joint7: 0.785}
+# at rest at both ends (all velocities zero): without it the free redundant motion starts
+# and ends moving (joint 7 at 8.8 and 11 rad/s; docs/any-urdf.md)
+rest: {start: all, end: all}

@@ -14,3 +14,8 @@ objective:
 initial_guess:
   # the inverse-kinematics branch [rad]
   seed: {shoulder_lift_joint: -1.3, elbow_joint: 1.6, wrist_1_joint: -1.25, wrist_2_joint: -1.5708}
+# at rest in the static equilibrium at the start (all velocities zero; the pose is then the
+# guess's equilibrium), the elbow at rest at the end; without it the free first and last
+# states leave the equilibrium (0.28 rad on wrist 1, 6.4 rad/s) to lower the elbow's
+# gravity deflection for a few nodes (docs/any-urdf.md)
+rest: {start: all, end: passive}
