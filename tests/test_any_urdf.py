@@ -12,7 +12,8 @@ from factories import given_grid_task
 
 from ffplanner.errors import ConfigError, UnknownNameError
 from ffplanner.model import robots
-from ffplanner.model.system import System, load_system
+from ffplanner.model.load import load_system
+from ffplanner.model.system import System
 from ffplanner.planner import plan
 
 ROOT = Path(__file__).resolve().parents[1]

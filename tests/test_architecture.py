@@ -85,3 +85,26 @@ def test_the_import_graph_has_no_cycles():
 
 def test_the_cycle_check_finds_a_cycle():
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+def _private_imports() -> list[str]:
+    """``from ffplanner.x import _name`` anywhere in the package, the tests or the
+    scripts: a private name used outside its module."""
+    root = PACKAGE.parent
+    found = []
+    for folder in ("ffplanner", "tests", "scripts", "benchmarks"):
+        for p in (root / folder).rglob("*.py"):
+            for node in ast.walk(ast.parse(p.read_text(encoding="utf-8"))):
+                if isinstance(node, ast.ImportFrom) and (
+                    node.level or (node.module or "").startswith("ffplanner")
+                ):
+                    found += [
+                        f"{p.relative_to(root)}: {a.name}"
+                        for a in node.names
+                        if a.name.startswith("_") and not a.name.startswith("__")
+                    ]
+    return found
+
+
+def test_no_private_name_is_imported_from_another_module():
+    assert _private_imports() == []

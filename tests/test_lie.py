@@ -13,7 +13,7 @@ import pinocchio as pin
 import pytest
 from factories import given_grid_task
 
-from ffplanner.model.system import load_system
+from ffplanner.model.load import load_system
 from ffplanner.planner import build, plan
 from ffplanner.transcription.guess import rigid_guess
 

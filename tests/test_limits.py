@@ -11,7 +11,7 @@ import pytest
 from factories import given_grid_task
 
 from ffplanner.errors import ConfigError, UnknownNameError
-from ffplanner.model.system import load_system
+from ffplanner.model.load import load_system
 from ffplanner.planner import build, plan
 from ffplanner.problem.limits import Bound, Limits, Rest, violation
 from ffplanner.problem.objectives import ControlEffort, PassiveMotion

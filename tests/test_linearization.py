@@ -29,7 +29,7 @@ from ffplanner.analysis.linearization import (
 from ffplanner.analysis.lqr import LQRWeights, default_weights, tracking_gains, tvlqr
 from ffplanner.analysis.replay import forward_dynamics, replay
 from ffplanner.errors import ConfigError
-from ffplanner.model.system import load_system
+from ffplanner.model.load import load_system
 from ffplanner.planner import plan
 from ffplanner.problem.task import load_task
 

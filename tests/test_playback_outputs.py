@@ -233,7 +233,7 @@ def test_continuous_joints_are_plotted_as_angles_like_the_revolute_model():
 def test_floating_base_is_plotted_as_position_and_rpy():
     import pinocchio as pin
 
-    from ffplanner.model.system import load_system
+    from ffplanner.model.load import load_system
     from ffplanner.viz.plots import joint_series
 
     s = load_system("ur5", {"base": {}}, {"tool": {"frame": "tool0", "components": ["x"]}}, base="free-flyer")
