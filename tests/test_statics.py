@@ -23,8 +23,9 @@ def _guess(task):
     return nlp, nlp.split(rigid_guess(nlp, task.problem.seed))
 
 
-def test_start_and_end_are_static_equilibria_without_a_computed_rest():
-    task = ffplanner.load_task(ROOT / "robots" / "ur5_static" / "task.yaml").override(tol=0)
+@pytest.mark.parametrize("robot", ["ur5_static", "ur10_static"])
+def test_start_and_end_are_static_equilibria_without_a_computed_rest(robot):
+    task = ffplanner.load_task(ROOT / "robots" / robot / "task.yaml").override(tol=0)
     nlp, z = _guess(task)
     s = nlp.system
     zero = np.zeros(s.nv)
@@ -104,7 +105,7 @@ def _ready_pose(tmp_path):
 
 def test_a_singular_output_choice_names_the_rank_loss(tmp_path):
     # joint 4 passive and the full pose at the ready pose: joints 1, 3, 5, 7 cannot
-    # move the pose independently there (the case, once called "out of reach")
+    # move the pose independently there (once reported as "out of reach")
     rpy, p = _ready_pose(tmp_path)
     task = _panda_pose_task(tmp_path, rpy, p)
     with pytest.raises(SingularOutputError) as exc:
