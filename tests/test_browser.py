@@ -280,17 +280,23 @@ def test_meshed_robot_shows_desired_and_achieved_markers_at_the_tool(tmp_path):
     proxy = RecordingProxy()
     try:
         for t in (0.35, 1.25):
-            img, dom = screenshot(page, t, tmp_path / f"ur5-{t}.png", proxy, tmp_path / f"p{t}")
-            assert f"ffplanner playback t={t}<" in dom
             tool = np.array(
                 [np.interp(t, result.t - result.t[0], scene.markers["tool"].achieved[:, i]) for i in range(3)]
             )
             px, py = _project(tool, view)[0]
-            r, g, b = img[..., 0], img[..., 1], img[..., 2]
-            red = (r > 0.6) & (g < 0.35) & (b < 0.35)
-            green = (g > 0.45) & (r < 0.35) & (b < 0.45)
             ys, xs = np.mgrid[0 : SIZE[1], 0 : SIZE[0]]
             near = np.hypot(xs - px, ys - py) < 40
+            # on a loaded machine WebGL may draw a frame of the seek late: retake before
+            # judging (a page whose markers are elsewhere fails every take)
+            for take in range(3):
+                shot = tmp_path / f"ur5-{t}-{take}.png"
+                img, dom = screenshot(page, t, shot, proxy, tmp_path / f"p{t}-{take}")
+                assert f"ffplanner playback t={t}<" in dom
+                r, g, b = img[..., 0], img[..., 1], img[..., 2]
+                red = (r > 0.6) & (g < 0.35) & (b < 0.35)
+                green = (g > 0.45) & (r < 0.35) & (b < 0.45)
+                if red[near].sum() > 15 and green[near].sum() > 5 and red[near].sum() > 0.3 * red.sum():
+                    break
             assert red[near].sum() > 15, f"t = {t}: no achieved marker at the tool ({px:.0f}, {py:.0f})"
             assert green[near].sum() > 5, f"t = {t}: no desired marker at the tool ({px:.0f}, {py:.0f})"
             # and the marker colours are concentrated there, not spread over the view
