@@ -113,6 +113,7 @@ def test_redundant_actuation_without_a_regularizing_term_names_the_counts(tmp_pa
     e = exc.value
     assert (e.actuators, e.outputs, e.closures, e.coordinates) == (5, 3, 0, 6)
     assert "control_effort" in e.fix and "5 actuators for 3 output components" in str(e)
+    assert "{type: posture, weight: 1.0, reference: seed}" in e.fix
 
 
 def test_redundant_actuation_with_an_effort_term_is_accepted(tmp_path):
