@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
 import sys
 import time
@@ -175,6 +176,10 @@ def main(argv: list[str] | None = None) -> int:
     bad = [s for s in sections if s not in SECTIONS]
     if bad:
         raise SystemExit(f"--sections: unknown {bad}; choose from {', '.join(SECTIONS)}")
+
+    # the plans' own warnings (a control zig-zagging on a coarse study grid) say nothing
+    # about speed; the report records each plan's status
+    logging.getLogger("ffplanner").setLevel(logging.ERROR)
 
     def progress(msg: str) -> None:
         if not args.quiet:
