@@ -19,6 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from ffplanner.model.urdf_model import frame_id
+
 KINDS = ("planar_point", "point", "weld")
 _PLANE_AXES = {"xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}
 
@@ -45,7 +47,7 @@ def make_closure(
 ) -> Closure:
     axes = _PLANE_AXES[plane or "xy"] if kind == "planar_point" else (0, 1, 2)
     return Closure(
-        name, frame_a, frame_b, model.getFrameId(frame_a), model.getFrameId(frame_b), kind, tuple(axes)
+        name, frame_a, frame_b, frame_id(model, frame_a), frame_id(model, frame_b), kind, tuple(axes)
     )
 
 

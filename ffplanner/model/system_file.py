@@ -15,7 +15,7 @@ from ffplanner.errors import ModelError, UnknownNameError
 from ffplanner.model import flexible_urdf, robots
 from ffplanner.model.closures import KINDS, Closure, make_closure
 from ffplanner.model.spec import AXES, PLANES, Output, PassiveJoint
-from ffplanner.model.urdf_model import BASES, build_model, lock_joints
+from ffplanner.model.urdf_model import BASES, build_model, frame_id, lock_joints
 
 
 @dataclass
@@ -129,14 +129,15 @@ def parse_system(data: dict[str, Any], path: str | Path) -> SystemSpec:
             raise UnknownNameError("frame", frame, frames, file=path, field=o.field("frame"))
         if "offset" in o:  # a point fixed in the frame: add an operational frame for it
             off = np.array(o.vector("offset", size=3))
-            parent = model.frames[model.getFrameId(frame)]
+            parent_id = frame_id(model, frame)
+            parent = model.frames[parent_id]
             placement = parent.placement * pin.SE3(np.eye(3), off)
             frame = f"{oname}@{frame}"
             model.addFrame(
                 pin.Frame(
                     frame,
                     parent.parentJoint,
-                    model.getFrameId(parent.name),
+                    parent_id,
                     placement,
                     pin.FrameType.OP_FRAME,
                 )
@@ -157,12 +158,12 @@ def parse_system(data: dict[str, Any], path: str | Path) -> SystemSpec:
             Output(
                 oname,
                 frame,
-                model.getFrameId(frame),
+                frame_id(model, frame),
                 tuple(comps),
                 kind,
                 tuple(float(x) for x in ref.ravel()),
                 rel,
-                model.getFrameId(rel) if rel is not None else -1,
+                frame_id(model, rel) if rel is not None else -1,
             )
         )
     closures = parse_closures(sec, model, plane, path)

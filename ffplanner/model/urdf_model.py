@@ -13,6 +13,16 @@ from ffplanner.errors import ModelError
 from ffplanner.model import model_check
 
 
+def frame_id(model: pin.Model, name: str) -> int:
+    """The index of frame ``name``; when a URDF gives a link and a joint the same name
+    (example-robot-data's z1 and so100 do), the link's frame (``BODY``), which is what a
+    system file's ``frame:`` names, then an operational frame, then the joint's."""
+    for kind in (pin.FrameType.BODY, pin.FrameType.OP_FRAME):
+        if model.existFrame(name, kind):
+            return int(model.getFrameId(name, kind))
+    return int(model.getFrameId(name))
+
+
 def validate_urdf(path: Path) -> None:
     """Check the URDF before Pinocchio sees it, so a bad file gets a clear message."""
     if not path.is_file():
@@ -89,4 +99,19 @@ def lock_joints(model: pin.Model, locked: dict[str, float]) -> pin.Model:
             q_ref[jm.idx_q] = value
         else:  # continuous: (cos, sin)
             q_ref[jm.idx_q : jm.idx_q + 2] = (math.cos(value), math.sin(value))
-    return pin.buildReducedModel(model, sorted(ids), q_ref)
+    # Pinocchio's reduction looks the locked joints' frames up by name, which fails when
+    # a link has the joint's name (so100's "gripper"): rename such links for the
+    # reduction, then back
+    hidden = {}
+    for i, f in enumerate(model.frames):
+        if f.name in locked and f.type == pin.FrameType.BODY:
+            hidden[f"{f.name}\x00link"] = f.name
+            f.name = f"{f.name}\x00link"
+            model.frames[i] = f
+    reduced = pin.buildReducedModel(model, sorted(ids), q_ref)
+    for m in (model, reduced):
+        for i, f in enumerate(m.frames):
+            if f.name in hidden:
+                f.name = hidden[f.name]
+                m.frames[i] = f
+    return reduced

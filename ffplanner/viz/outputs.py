@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from ffplanner.errors import FFPlannerError
+from ffplanner.model.urdf_model import frame_id
 from ffplanner.run.result import Result
 
 _log = logging.getLogger(__name__)
@@ -116,17 +117,17 @@ def apply_overlay(model, ov: Overlay):
         name = f"{o.name}@{o.frame}"
         if o.offset is None or not model.existFrame(o.frame) or model.existFrame(name):
             continue
-        parent = model.frames[model.getFrameId(o.frame)]
+        parent = model.frames[frame_id(model, o.frame)]
         placement = parent.placement * pin.SE3(np.eye(3), np.array(o.offset))
         model.addFrame(
-            pin.Frame(name, parent.parentJoint, model.getFrameId(o.frame), placement, pin.FrameType.OP_FRAME)
+            pin.Frame(name, parent.parentJoint, frame_id(model, o.frame), placement, pin.FrameType.OP_FRAME)
         )
     return model
 
 
 def frame_transforms(model, placements: np.ndarray, frame: str) -> np.ndarray:
     """World transform of ``frame`` at every node, shape (N, 4, 4)."""
-    f = model.frames[model.getFrameId(frame)]
+    f = model.frames[frame_id(model, frame)]
     return placements[:, f.parentJoint] @ f.placement.homogeneous
 
 

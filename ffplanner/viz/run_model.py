@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ffplanner.errors import FFPlannerError, ModelError
+from ffplanner.model.urdf_model import frame_id
 from ffplanner.run.result import Result
 from ffplanner.viz.outputs import apply_overlay, output_markers, overlay
 from ffplanner.viz.urdf import VisualModel, visual_model
@@ -224,7 +225,7 @@ def joint_placements(result: Result, model) -> np.ndarray:
         plane = result.info.plane or "xy"
         at_com = result.info.body_origin == "com"  # (x, y) of the centre of mass
         for link, (ix, iy, ith) in bodies.items():
-            f = model.frames[model.getFrameId(link)]
+            f = model.frames[frame_id(model, link)]
             fMi = np.linalg.inv(f.placement.homogeneous)
             lever = np.asarray(model.inertias[f.parentJoint].lever, dtype=float)
             for k in range(N):
@@ -249,7 +250,7 @@ def joint_placements(result: Result, model) -> np.ndarray:
 
 def frame_positions(model, placements: np.ndarray, frame: str) -> np.ndarray:
     """World position of ``frame`` at every node, shape (N, 3) [m]."""
-    f = model.frames[model.getFrameId(frame)]
+    f = model.frames[frame_id(model, frame)]
     p = np.append(f.placement.translation, 1.0)
     return (placements[:, f.parentJoint] @ p)[:, :3]
 

@@ -96,6 +96,7 @@ def visual_model(model, urdf: Path, package_dirs: list[str]) -> VisualModel:
     import pinocchio as pin
 
     from ffplanner.model.model_check import parse
+    from ffplanner.model.urdf_model import frame_id
 
     root = parse(urdf)
     colors = {}
@@ -105,14 +106,14 @@ def visual_model(model, urdf: Path, package_dirs: list[str]) -> VisualModel:
             colors[m.get("name")] = _vec(c.get("rgba"), 4, 0.9)
     out = []
     for link in root.findall("link"):
-        name = link.get("name")
+        name = link.get("name") or ""
         visuals = link.findall("visual")
         if not visuals:
             continue
         if not model.existFrame(name):
             _log.warning("link '%s' not in the model: its visuals are not drawn", name)
             continue
-        frame = model.frames[model.getFrameId(name)]
+        frame = model.frames[frame_id(model, name)]
         for i, vis in enumerate(visuals):
             org = vis.find("origin")
             xyz = _vec(org.get("xyz") if org is not None else None, 3, 0.0)
