@@ -178,3 +178,33 @@ def test_every_registered_backend_solves_the_same_qp(serial_qp):
         assert abs(value - ref_value) < 1e-6 * max(1.0, abs(ref_value)), name
         if name != "proxsuite":
             assert np.abs(sol.d - d_ref).max() < 1e-5 * max(1.0, np.abs(d_ref).max()), name
+
+
+def test_wide_bands_factorize_by_lapack_on_one_blas_thread(tmp_path):
+    """Many DOF per node (the flexible link, 8 segments): the basis and the KKT band LU
+    run LAPACK's blocked code, under a one-thread BLAS limit, and agree with SuperLU."""
+    from ffplanner.model.flexible import write_flexible_link
+    from ffplanner.solvers.qp import band_threads
+
+    task = ffplanner.load_task(write_flexible_link(tmp_path, 8, nodes=20)).override(tol=0)
+    nlp = build(task.problem, task.transcription)
+    x = rigid_guess(nlp, task.problem.seed)
+    g = nlp.objective_gradient(x)
+    c, A = nlp.constraints_and_jacobian(x)
+    H = nlp.lagrangian_hessian(x, np.zeros(nlp.n_eq))
+    ref = KKTQP(nlp.var_node, nlp.row_node, banded=False).solve(H, g, A, -c)
+    kkt = KKTQP(nlp.var_node, nlp.row_node)
+    s_kkt = kkt.solve(H, g, A, -c)
+    assert kkt.use_band and max(kkt.kl, kkt.ku) >= 32
+    qp = BasisQP(nlp.var_node, nlp.row_node, cache=None)
+    s_basis = qp.solve(H, g, A, -c)
+    assert qp.basis_solves == 1 and max(qp.basis.kl, qp.basis.ku) >= 32
+    for s in (ref, s_kkt, s_basis):
+        assert s.status == "solved" and _kkt_residual(H, g, A, -c, s.d, s.y) < 1e-9 * max(
+            1.0, np.abs(c).max()
+        )
+    assert np.abs(s_basis.d - ref.d).max() <= 1e-6 * np.abs(ref.d).max()
+    with band_threads(40, 40):  # the limit holds inside and is lifted after
+        from threadpoolctl import threadpool_info
+
+        assert all(i["num_threads"] == 1 for i in threadpool_info() if i["user_api"] == "blas")

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import logging
 import time
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -30,14 +31,47 @@ import proxsuite
 import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spl
+from threadpoolctl import ThreadpoolController
 
 #: the backend names (built by :mod:`ffplanner.solvers.backends`)
 BACKENDS = ("auto", "proxsuite", "kkt", "basis", "nullspace")
 
 _log = logging.getLogger(__name__)
 
-#: widest half-band (``max(kl, ku)``) factorized by LAPACK ``gbtrf`` rather than SuperLU
-BAND_MAX = 48
+#: widest half-band (``max(kl, ku)``) of ``A`` for the basis QP: wider (many DOF per
+#: node) the ``r + 1`` band solves cost more than the KKT band LU
+BASIS_BAND_MAX = 48
+
+#: the largest LAPACK band storage ``(2 kl + ku + 1) × size`` [bytes] factorized by
+#: ``gbtrf``; larger matrices (many DOF per node at long horizons) go to SuperLU, whose
+#: fill stays inside the band too but needs no band storage
+BAND_BYTES = 256 * 2**20
+
+#: half-bands from which LAPACK's band LU runs blocked, on BLAS-3 kernels that OpenBLAS
+#: threads (NB = 32 in the reference LAPACK that OpenBLAS builds)
+_BLOCKED = 32
+
+_blas: ThreadpoolController | None = None
+
+
+def band_fits(kl: int, ku: int, size: int) -> bool:
+    """Whether a ``size``-square band matrix with half-bands ``kl``, ``ku`` goes to
+    LAPACK's band LU. On one thread it beats SuperLU on these matrices at every band
+    measured (half-bands 16 … 233, docs/qp-basis.md), so only its storage limits it."""
+    return (2 * kl + ku + 1) * size * 8 <= BAND_BYTES
+
+
+def band_threads(kl: int, ku: int) -> AbstractContextManager:
+    """A context for LAPACK band LUs and solves: the BLAS on one thread when the band is
+    wide enough for the blocked code. OpenBLAS's threads on a shared machine made the
+    blocked band LU ten times slower (docs/qp-basis.md), and the band LU's panels are
+    too narrow to gain from a second thread."""
+    global _blas
+    if max(kl, ku) < _BLOCKED:
+        return nullcontext()
+    if _blas is None:
+        _blas = ThreadpoolController()
+    return _blas.limit(limits=1, user_api="blas")
 
 
 class QPBackend(Protocol):
@@ -159,7 +193,7 @@ class KKTQP:
             Sorting the KKT unknowns by node makes the matrix banded.
         banded: factorize the banded matrix with LAPACK's ``gbtrf`` (partial pivoting,
             cost linear in the horizon); ``False`` uses SuperLU on the permuted sparse
-            matrix instead. Bands wider than 48 (many DOF per node) go to SuperLU too.
+            matrix instead, as do bands whose storage exceeds :data:`BAND_BYTES`.
 
     The sparsity patterns of ``H`` and ``A`` are fixed across SQP iterations: the map
     from their value arrays into the band storage is built once (and rebuilt if a
@@ -194,9 +228,7 @@ class KKTQP:
         ku = int(max(-d.min(initial=0), 0))
         self.kl, self.ku = kl, ku
         self.ldab = 2 * kl + ku + 1
-        # LAPACK's band LU beats SuperLU up to a half-band of about 48 (measured); wider (many
-        # DOF per node) factorize much faster by SuperLU, which also keeps less storage
-        self.use_band = self.banded and max(kl, ku) <= BAND_MAX
+        self.use_band = self.banded and band_fits(kl, ku, size)
         if self.use_band:
             # band storage in Fortran order (what LAPACK takes without a copy):
             # K[i, j] lives at ab[kl + ku + i - j, j]
@@ -299,13 +331,15 @@ class KKTQP:
         flat[self.pos] = data
         if delta:
             flat[self.inv[: self.n] * self.ldab + (self.kl + self.ku)] += delta
-        lub, piv, info = sla.lapack.dgbtrf(ab, self.kl, self.ku, overwrite_ab=True)
+        kl, ku = self.kl, self.ku
+        with band_threads(kl, ku):
+            lub, piv, info = sla.lapack.dgbtrf(ab, kl, ku, overwrite_ab=True)
         if info != 0:
             return None
-        kl, ku = self.kl, self.ku
 
         def solve_p(r: np.ndarray) -> np.ndarray:
-            x, inf = sla.lapack.dgbtrs(lub, kl, ku, r, piv)
+            with band_threads(kl, ku):
+                x, inf = sla.lapack.dgbtrs(lub, kl, ku, r, piv)
             return x
 
         return solve_p

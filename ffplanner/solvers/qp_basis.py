@@ -23,7 +23,8 @@ also projects ``r + 2`` random vectors onto ``null(A)``; a column-pivoted QR of 
 basis picks the ``r`` unknowns along which the null space is best resolved.
 Every solve checks its residuals and falls back to the KKT LU (and picks the free
 unknowns again) when they are not at rounding level. Problems with many DOF per node
-(a half-band of ``A`` over 48) or many free directions stay with the KKT LU throughout.
+(a half-band of ``A`` over :data:`~ffplanner.solvers.qp.BASIS_BAND_MAX`) or many free
+directions stay with the KKT LU throughout.
 
 The first pick is cheap: a band LU with partial pivoting of ``Aᵀ`` (unknowns in node
 order) takes as basic the unknowns it pivots on. On the serial case it frees the same
@@ -46,7 +47,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-from ffplanner.solvers.qp import BAND_MAX, KKTQP, QPSolution, canonical_csc
+from ffplanner.solvers.qp import BASIS_BAND_MAX, KKTQP, QPSolution, band_threads, canonical_csc
 
 _log = logging.getLogger(__name__)
 
@@ -256,9 +257,9 @@ class BasisQP:
         tj = self._row_pos[A.indices]
         kl = int(max((ti - tj).max(initial=0), 0))
         ku = int(max((tj - ti).max(initial=0), 0))
-        if max(kl, ku) > BAND_MAX:
-            # many DOF per node: A_B would be as wide, and its LU (LAPACK or SuperLU) no
-            # faster than the KKT LU by SuperLU (measured on the flexible link, n = 16)
+        if max(kl, ku) > BASIS_BAND_MAX:
+            # many DOF per node: r grows with the DOF, and r + 1 solves with a wide A_B
+            # cost more than the KKT band LU (measured on the flexible link, n = 16)
             _log.debug("Aᵀ band kl=%d ku=%d: the KKT LU solves these QPs", kl, ku)
             self.usable = False
             return None
@@ -267,7 +268,8 @@ class BasisQP:
         ldab = 2 * kl + ku + 1
         ab = np.zeros((ldab, m), order="F")
         ab.ravel(order="F")[tj * ldab + (kl + ku + ti - tj)] = A.data
-        _, piv, info = sla.lapack.dgbtrf(ab, kl, ku, m=n, overwrite_ab=True)
+        with band_threads(kl, ku):
+            _, piv, info = sla.lapack.dgbtrf(ab, kl, ku, m=n, overwrite_ab=True)
         if info != 0:
             return None
         order = list(range(n))
@@ -310,7 +312,7 @@ class BasisQP:
         diff = i[in_b] - j[in_b]
         kl = int(max(diff.max(initial=0), 0))
         ku = int(max(-diff.min(initial=0), 0))
-        if max(kl, ku) > BAND_MAX:
+        if max(kl, ku) > BASIS_BAND_MAX:
             _log.debug("basis band kl=%d ku=%d: the KKT LU solves these QPs", kl, ku)
             self.usable = False
             return
@@ -350,15 +352,18 @@ class BasisQP:
         ab.fill(0.0)
         ab.ravel(order="F")[B.pos_b] = values
         kl, ku = B.kl, B.ku
-        lub, piv, info = sla.lapack.dgbtrf(ab, kl, ku, overwrite_ab=True)
+        with band_threads(kl, ku):
+            lub, piv, info = sla.lapack.dgbtrf(ab, kl, ku, overwrite_ab=True)
         if info != 0:
             _log.debug("basis LU singular (info %d)", info)
             return None
         trs = sla.lapack.dgbtrs
-        return (
-            lambda v: trs(lub, kl, ku, v, piv, overwrite_b=True)[0],
-            lambda v: trs(lub, kl, ku, v, piv, trans=1, overwrite_b=True)[0],
-        )
+
+        def solve(v: np.ndarray, trans: int = 0) -> np.ndarray:
+            with band_threads(kl, ku):
+                return trs(lub, kl, ku, v, piv, trans=trans, overwrite_b=True)[0]
+
+        return solve, lambda v: solve(v, 1)
 
     def _same_pattern(self, A: sp.csc_matrix) -> bool:
         if self._sig is None:
