@@ -15,6 +15,7 @@ from ffplanner.analysis.replay import ReplayOptions, replay
 CHAINS = [
     Chain(links=5, stiffness=80.0, damping=0.15, line=0.25, motion=1.2),
     Chain(links=5, stiffness=15.0, damping=0.03, line=0.15),
+    Chain(links=6, stiffness=40.0, damping=0.08),
 ]
 
 

@@ -284,6 +284,16 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
             # violation it makes undoes the progress), a full step with progress earns
             # a longer reach
             factor = 10.0 if step < 1.0 else (1.0 / 3.0 if progress else 3.0)
+            if step < 0.25 and damping >= opts.damping_max:
+                # the largest δ still gives short steps: nothing is left to try here
+                # (on a grid where the discrete problem is this ill-conditioned, the
+                # refinement's next grid is the remedy)
+                status, term = (
+                    (Status.CONVERGED, "acceptable")
+                    if acceptable(y, z)
+                    else (Status.LINE_SEARCH_FAILED, "line_search")
+                )
+                break
             damping = min(opts.damping_max, max(opts.damping_min, damping * factor))
         w = 3 * opts.switch_after
         slow = len(kkts) > w and kkt > 0.1 * kkts[-w - 1]
