@@ -226,6 +226,21 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
         if st.accepted is not None:
             st.merit = st.accepted.f + rho * float(np.sum(np.abs(st.accepted.c)))
 
+    def damped(st: _Step | None = None) -> _Step:
+        """The damped step (``st``: its QP solved already), δ raised 10-fold until its
+        line search takes the full step (a Levenberg–Marquardt inner loop) or δ is at
+        its largest."""
+        nonlocal damping
+        while True:
+            st = st or qp_step(DAMPED)
+            if st.sol.status == "solved":
+                search(st)
+            full = st.accepted is not None and st.accepted.alpha == 1.0
+            if full or damping >= opts.damping_max or st.sol.status != "solved":
+                return st
+            damping = min(opts.damping_max, 10.0 * damping)
+            st = None
+
     probe: _Probation | None = None
 
     def restore() -> None:
@@ -279,12 +294,14 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
         kkt_prev = kkt
         kkts.append(kkt)
         if damped_step:
-            # δ follows the steps: a short step means the model was trusted too far, a
-            # full step without progress is a drift along the flat directions (the
-            # violation it makes undoes the progress), a full step with progress earns
-            # a longer reach
-            factor = 10.0 if step < 1.0 else (1.0 / 3.0 if progress else 3.0)
-            if step < 0.25 and damping >= opts.damping_max:
+            # δ follows the steps (a short one was raised already): a full step without
+            # progress is a drift along the flat directions (the violation it makes
+            # undoes the progress), a full step with progress earns a longer reach
+            factor = 1.0 if step < 1.0 else (0.1 if progress else 3.0)
+            if step < 0.25 and damping >= opts.damping_max and probe is not None:
+                restore()  # on probation: back to where the trial began
+                damped_step = False
+            elif step < 0.25 and damping >= opts.damping_max:
                 # the largest δ still gives short steps: nothing is left to try here
                 # (on a grid where the discrete problem is this ill-conditioned, the
                 # refinement's next grid is the remedy)
@@ -344,7 +361,11 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
             status, term = Status.CONVERGED, "acceptable"
             break
         rho = max(rho, 1.1 * float(np.max(np.abs(sol.y), initial=0.0)) + 1e-8)
-        search(main)
+        if strategy == DAMPED:
+            main = damped(main)
+            sol = main.sol
+        else:
+            search(main)
         steps = [main]
         damp_ok = DAMPED in available and strategy != DAMPED
         if (
@@ -391,20 +412,15 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
             if damp_ok and exhausted:
                 # the default strategies stall (the exact Hessian was kept and stalls in
                 # turn, or failed its probation) or none of their steps is accepted: the
-                # damped Gauss-Newton step, the last resort (no probation: it is kept
-                # while its δ adapts)
-                st = qp_step(DAMPED)
+                # damped Gauss-Newton step, the last resort (on probation when taken
+                # from Gauss-Newton, as the exact Hessian)
+                tried.append(DAMPED)
+                st = damped()
                 out.strategy_trials += 1
                 if st.sol.status == "solved":
-                    search(st)
                     steps.append(st)
             best = min(steps, key=lambda st: st.merit)
-            if (
-                best is not main
-                and best.accepted is not None
-                and strategy == "gauss-newton"
-                and best.strategy != DAMPED
-            ):
+            if best is not main and best.accepted is not None and strategy == "gauss-newton":
                 probe = _Probation(saved, strategy, tuple(tried), it, kkt)
         best = min(steps, key=lambda st: st.merit)
         if best.accepted is None:
