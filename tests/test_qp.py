@@ -113,7 +113,7 @@ def test_sqp_backends_agree(formulation):
 
 
 def test_basis_pick_is_cached_across_solves_and_replaced_when_it_fails(serial_qp):
-    from ffplanner.solvers.qp_basis import BasisCache
+    from ffplanner.solvers.basis_cache import BasisCache
 
     nlp, H, g, A, b = serial_qp
     cache = BasisCache()
@@ -132,7 +132,7 @@ def test_basis_pick_is_cached_across_solves_and_replaced_when_it_fails(serial_qp
 
 
 def test_a_cached_pick_that_fails_is_replaced():
-    from ffplanner.solvers.qp_basis import BasisCache
+    from ffplanner.solvers.basis_cache import BasisCache
 
     rng = np.random.default_rng(3)
     n, m = 12, 9

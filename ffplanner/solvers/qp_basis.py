@@ -36,92 +36,17 @@ that held for the same pattern (checked by the residuals like any other).
 
 from __future__ import annotations
 
-import hashlib
 import logging
-import threading
 import time
-from collections import OrderedDict
-from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
+from ffplanner.solvers.basis_cache import BASIS_CACHE, Basis, BasisCache
 from ffplanner.solvers.qp import BASIS_BAND_MAX, KKTQP, QPSolution, band_threads, canonical_csc
 
 _log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class _Basis:
-    """A pick of free unknowns and the scatter maps of its ``A_B`` (band storage) and ``A_F``."""
-
-    free: np.ndarray
-    cols: np.ndarray  # the basic unknowns in band order
-    kl: int
-    ku: int
-    sel_b: np.ndarray  # entries of A.data in A_B ...
-    pos_b: np.ndarray  # ... and where they go in the band storage
-    sel_f: np.ndarray  # entries of A.data in A_F ...
-    pos_f: np.ndarray  # ... and where they go in the (m, r + 1) right-hand sides (Fortran order)
-
-    @property
-    def ldab(self) -> int:
-        return 2 * self.kl + self.ku + 1
-
-
-class BasisCache:
-    """The bases picked for equality Jacobians, keyed by the Jacobian's sparsity pattern
-    and the node of every unknown and row, shared by the solves of one process.
-
-    The first QP of a solve otherwise picks its basis afresh (a band LU of ``Aᵀ`` and
-    the scatter maps: 2.3× the cost of a later QP); re-solves of the same task, its
-    warm starts and parameter studies have the same pattern. A cached pick is checked
-    by the residuals of the solve like any other, and replaced when it fails there.
-    """
-
-    def __init__(self, size: int = 32) -> None:
-        self.size = size
-        self._picks: OrderedDict[bytes, _Basis] = OrderedDict()
-        self._lock = threading.Lock()
-        self.hits = 0
-
-    @staticmethod
-    def key(var_node: np.ndarray, row_node: np.ndarray, A: sp.csc_matrix) -> bytes:
-        h = hashlib.blake2b(digest_size=20)
-        for arr in (var_node, row_node, A.indptr, A.indices):
-            a = np.ascontiguousarray(arr)
-            h.update(str((a.dtype.str, a.shape)).encode())
-            h.update(a.data)
-        return h.digest()
-
-    def get(self, key: bytes) -> _Basis | None:
-        with self._lock:
-            b = self._picks.get(key)
-            if b is not None:
-                self._picks.move_to_end(key)
-                self.hits += 1
-            return b
-
-    def put(self, key: bytes, basis: _Basis) -> None:
-        with self._lock:
-            self._picks[key] = basis
-            self._picks.move_to_end(key)
-            while len(self._picks) > self.size:
-                self._picks.popitem(last=False)
-
-    def discard(self, key: bytes) -> None:
-        with self._lock:
-            self._picks.pop(key, None)
-
-    def clear(self) -> None:
-        with self._lock:
-            self._picks.clear()
-            self.hits = 0
-
-
-#: the process-wide cache of :class:`BasisQP` (``BasisQP(..., cache=None)`` opts out)
-BASIS_CACHE = BasisCache()
 
 
 class BasisQP:
@@ -160,7 +85,7 @@ class BasisQP:
         self.residual_tol = residual_tol
         self.rng = np.random.default_rng(seed)
         self.cache = cache
-        self.basis: _Basis | None = None
+        self.basis: Basis | None = None
         self._key: bytes | None = None
         self._sig: tuple | None = None
         self._ab: np.ndarray | None = None
@@ -321,7 +246,7 @@ class BasisQP:
         free_pos[free] = np.arange(len(free))
         fp = free_pos[col_of]
         sel_f = np.flatnonzero(fp >= 0)
-        basis = _Basis(
+        basis = Basis(
             free=free,
             cols=cols,
             kl=kl,
@@ -339,7 +264,7 @@ class BasisQP:
             self.cache.put(self._key, basis)
         _log.debug("basis QP: %d free unknowns, A_B band kl=%d ku=%d", len(free), kl, ku)
 
-    def _use(self, A: sp.csc_matrix, basis: _Basis) -> None:
+    def _use(self, A: sp.csc_matrix, basis: Basis) -> None:
         self.basis = basis
         self._ab = np.zeros((basis.ldab, self.m), order="F")
         self._sig = (A.indptr.copy(), A.indices.copy())

@@ -1,0 +1,85 @@
+"""The basis picks of :class:`ffplanner.solvers.qp_basis.BasisQP`, kept per equality
+Jacobian pattern across solves (docs/qp-basis.md)."""
+
+from __future__ import annotations
+
+import hashlib
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+
+@dataclass(frozen=True)
+class Basis:
+    """A pick of free unknowns and the scatter maps of its ``A_B`` (band storage) and ``A_F``."""
+
+    free: np.ndarray
+    cols: np.ndarray  # the basic unknowns in band order
+    kl: int
+    ku: int
+    sel_b: np.ndarray  # entries of A.data in A_B ...
+    pos_b: np.ndarray  # ... and where they go in the band storage
+    sel_f: np.ndarray  # entries of A.data in A_F ...
+    pos_f: np.ndarray  # ... and where they go in the (m, r + 1) right-hand sides (Fortran order)
+
+    @property
+    def ldab(self) -> int:
+        return 2 * self.kl + self.ku + 1
+
+
+class BasisCache:
+    """The bases picked for equality Jacobians, keyed by the Jacobian's sparsity pattern
+    and the node of every unknown and row, shared by the solves of one process.
+
+    The first QP of a solve otherwise picks its basis afresh (a band LU of ``Aᵀ`` and
+    the scatter maps: 2.3× the cost of a later QP); re-solves of the same task, its
+    warm starts and parameter studies have the same pattern. A cached pick is checked
+    by the residuals of the solve like any other, and replaced when it fails there.
+    """
+
+    def __init__(self, size: int = 32) -> None:
+        self.size = size
+        self._picks: OrderedDict[bytes, Basis] = OrderedDict()
+        self._lock = threading.Lock()
+        self.hits = 0
+
+    @staticmethod
+    def key(var_node: np.ndarray, row_node: np.ndarray, A: sp.csc_matrix) -> bytes:
+        h = hashlib.blake2b(digest_size=20)
+        for arr in (var_node, row_node, A.indptr, A.indices):
+            a = np.ascontiguousarray(arr)
+            h.update(str((a.dtype.str, a.shape)).encode())
+            h.update(a.data)
+        return h.digest()
+
+    def get(self, key: bytes) -> Basis | None:
+        with self._lock:
+            b = self._picks.get(key)
+            if b is not None:
+                self._picks.move_to_end(key)
+                self.hits += 1
+            return b
+
+    def put(self, key: bytes, basis: Basis) -> None:
+        with self._lock:
+            self._picks[key] = basis
+            self._picks.move_to_end(key)
+            while len(self._picks) > self.size:
+                self._picks.popitem(last=False)
+
+    def discard(self, key: bytes) -> None:
+        with self._lock:
+            self._picks.pop(key, None)
+
+    def clear(self) -> None:
+        with self._lock:
+            self._picks.clear()
+            self.hits = 0
+
+
+#: the process-wide cache of :class:`~ffplanner.solvers.qp_basis.BasisQP`
+#: (``BasisQP(..., cache=None)`` opts out)
+BASIS_CACHE = BasisCache()
