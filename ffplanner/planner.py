@@ -93,7 +93,7 @@ def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
         consistent_start=nlp.options.consistent_start,
         hessian=nlp.options.hessian,
         stabilized=nlp.options.stabilized,
-        max_abs_ggl_multiplier=(float(np.abs(z["nu"]).max(initial=0.0)) if nlp.options.stabilized else None),
+        max_abs_ggl_multiplier=(float(np.abs(z["ggl"]).max(initial=0.0)) if nlp.options.stabilized else None),
         max_abs_u=np.abs(z["u"]).max(axis=0).tolist(),
         zero_dynamics=(nlp.horizon_advice.as_dict() if nlp.horizon_advice is not None else None),
         urdf=sys.urdf,

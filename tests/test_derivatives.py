@@ -108,7 +108,7 @@ def test_nlp_constraint_jacobian(stabilized, graded):
     nlp, x, rng = _small_nlp(stabilized=stabilized, graded=graded)
     if stabilized:  # the GGL multipliers away from zero, so their terms are exercised
         z = nlp.split(x)
-        z["nu"][:] = 0.1 * rng.normal(size=z["nu"].shape)
+        z["ggl"][:] = 0.1 * rng.normal(size=z["ggl"].shape)
     _, J = nlp.constraints_and_jacobian(x)
     J_fd = _fd(nlp.constraints, x)
     assert np.allclose(J.toarray(), J_fd, atol=1e-6, rtol=1e-6)

@@ -11,7 +11,7 @@ from ffplanner.transcription.nlp import transcribe
 
 
 def test_split_join_and_columns_agree():
-    L = NodeLayout(N=5, nq=4, nv=3, m=2, nu=2, nnu=1, euclidean=False)
+    L = NodeLayout(N=5, nq=4, nv=3, m=2, nu=2, nggl=1, euclidean=False)
     rng = np.random.default_rng(0)
     x = rng.standard_normal(L.n_store)
     z = L.split(x)

@@ -105,7 +105,7 @@ def test_stabilized_constraint_jacobian_on_manifold(seed):
     prob = task.problem.with_nodes(8)
     nlp = build(prob, replace(task.transcription, stabilized=True))
     x, rng = _random_point(nlp, rigid_guess(nlp, prob.seed), seed)
-    nlp.split(x)["nu"][:] = 0.1 * rng.standard_normal((nlp.N, nlp.ny))
+    nlp.split(x)["ggl"][:] = 0.1 * rng.standard_normal((nlp.N, nlp.ny))
     _check_jacobian_along_random_directions(nlp, x, rng)
 
 

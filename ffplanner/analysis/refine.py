@@ -152,7 +152,7 @@ def interpolate_plan(
     h = (t_old[k + 1] - t_old[k])[:, None]
     s = (t_new[:, None] - t_old[k][:, None]) / h
     out = {}
-    for name in ("qdd", "a", "lam", "u", "nu"):
+    for name in ("qdd", "a", "lam", "u", "ggl"):
         arr = arrays[name]
         out[name] = (1 - s) * arr[k] + s * arr[k + 1]
     q, v, qdd = arrays["q"], arrays["v"], arrays["qdd"]

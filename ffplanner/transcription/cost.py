@@ -95,7 +95,7 @@ class Cost:
         e = self.displacement(z["q"])
         G = np.zeros((L.N, L.nx))
         G[:, : L.nv] = 2 * self.node_weight[:, None] * self.wq[None, :] * e
-        G[:, off["u"] : off["nu"]] = 2 * self.u_weights() * z["u"]
+        G[:, off["u"] : off["ggl"]] = 2 * self.u_weights() * z["u"]
         if len(self.massless):  # ε Σ h qdd² on massless coordinates (their modes)
             G[:, off["qdd"] + self.massless] = (
                 2 * self.reg_weight[:, None] * self.eps_u * z["qdd"][:, self.massless]

@@ -18,7 +18,7 @@ class NLPData:
         R: dynamics residuals (N, nv); Y: outputs (N, ny); Jy: output Jacobians
             (N, ny, nv); dq, dv, M: the residual's derivatives in q, v, qdd (N, nv, nv);
         PHI: closure residuals (N, m); BT: closure Jacobians transposed (N, nv, m);
-        dJv: ``∂(J_y v)/∂q`` (N, ny, nv) and Hnu: ``Σ ν_i ∇²y_i`` (N, nv, nv) of the
+        dJv: ``∂(J_y v)/∂q`` (N, ny, nv) and Hggl: ``Σ ν_i ∇²y_i`` (N, nv, nv) of the
             stabilized servo constraints;
         jac: the constraint Jacobian's values in its pattern's block order (the
             constant entries set once).
@@ -33,7 +33,7 @@ class NLPData:
     PHI: np.ndarray
     BT: np.ndarray
     dJv: np.ndarray
-    Hnu: np.ndarray
+    Hggl: np.ndarray
     jac: np.ndarray
 
     @classmethod
@@ -51,6 +51,6 @@ class NLPData:
             PHI=e((N, m)),
             BT=e((N, nv, m)),
             dJv=e((ns, ny, nv)),
-            Hnu=e((ns, nv, nv)),
+            Hggl=e((ns, nv, nv)),
             jac=jac.copy(),
         )

@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 #: the per-node blocks, in their order within a node
-BLOCKS = ("q", "v", "qdd", "a", "lam", "u", "nu")
+BLOCKS = ("q", "v", "qdd", "a", "lam", "u", "ggl")
 
 
 @dataclass(frozen=True)
@@ -26,7 +26,7 @@ class NodeLayout:
 
     Attributes:
         N: nodes; nq, nv: configuration and velocity coordinates; m: closure
-            multipliers λ; nu: controls; nnu: GGL multipliers ν per node (0 unless the
+            multipliers λ; nu: controls; nggl: GGL multipliers ν per node (block ``ggl``) (0 unless the
             servo constraints are stabilized).
         euclidean: ``q`` is a vector space (steps add); else steps are integrated with
             Pinocchio's ``integrate`` on ``model``.
@@ -37,7 +37,7 @@ class NodeLayout:
     nv: int
     m: int
     nu: int
-    nnu: int = 0
+    nggl: int = 0
     euclidean: bool = True
     model: pin.Model | None = field(default=None, compare=False, repr=False)
 
@@ -45,7 +45,7 @@ class NodeLayout:
     def sizes(self) -> dict[str, int]:
         """Tangent size of each block in a node."""
         nv = self.nv
-        return {"q": nv, "v": nv, "qdd": nv, "a": nv, "lam": self.m, "u": self.nu, "nu": self.nnu}
+        return {"q": nv, "v": nv, "qdd": nv, "a": nv, "lam": self.m, "u": self.nu, "ggl": self.nggl}
 
     @property
     def store_sizes(self) -> dict[str, int]:
@@ -65,12 +65,12 @@ class NodeLayout:
     @property
     def nx(self) -> int:
         """Tangent unknowns per node."""
-        return 4 * self.nv + self.m + self.nu + self.nnu
+        return 4 * self.nv + self.m + self.nu + self.nggl
 
     @property
     def nxs(self) -> int:
         """Stored unknowns per node."""
-        return self.nq + 3 * self.nv + self.m + self.nu + self.nnu
+        return self.nq + 3 * self.nv + self.m + self.nu + self.nggl
 
     @property
     def n(self) -> int:
@@ -99,7 +99,7 @@ class NodeLayout:
         return np.arange(self.N)[:, None] * self.nxs + self.soff[block] + np.arange(size)[None, :]
 
     def split(self, x: np.ndarray) -> dict[str, np.ndarray]:
-        """Views ``q (N, nq), v, qdd, a (N, nv), lam (N, m), u (N, nu), nu (N, nnu)``
+        """Views ``q (N, nq), v, qdd, a (N, nv), lam (N, m), u (N, nu), ggl (N, nggl)``
         into the stored iterate ``x``."""
         X = x.reshape(self.N, self.nxs)
         out = {}
@@ -107,11 +107,11 @@ class NodeLayout:
             out[b] = X[:, o : o + s]
         return out
 
-    def join(self, q, v, qdd, a, lam, u, nu=None) -> np.ndarray:
-        """Flat stored iterate from the per-node arrays (``nu`` zero when not given)."""
-        if nu is None:
-            nu = np.zeros((self.N, self.nnu))
-        return np.hstack([q, v, qdd, a, lam, u, nu]).ravel().copy()
+    def join(self, q, v, qdd, a, lam, u, ggl=None) -> np.ndarray:
+        """Flat stored iterate from the per-node arrays (``ggl`` zero when not given)."""
+        if ggl is None:
+            ggl = np.zeros((self.N, self.nggl))
+        return np.hstack([q, v, qdd, a, lam, u, ggl]).ravel().copy()
 
     def retract(self, x: np.ndarray, d: np.ndarray, alpha: float = 1.0) -> np.ndarray:
         """``x ⊕ α d``: additive except for ``q``, which is integrated on the

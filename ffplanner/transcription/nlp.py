@@ -138,9 +138,9 @@ class NLP:
             check_counts(sys)
         self.nq, self.nv, self.m, self.nu, self.ny = nq, nv, m, nu, ny
         self.stabilized = options.stabilized
-        self.nnu = ny if self.stabilized else 0  # GGL multipliers ν per node
+        self.nggl = ny if self.stabilized else 0  # GGL multipliers ν per node
         self.euclidean = sys.is_euclidean
-        self.layout = NodeLayout(N, nq, nv, m, nu, self.nnu, self.euclidean, sys.model)
+        self.layout = NodeLayout(N, nq, nv, m, nu, self.nggl, self.euclidean, sys.model)
         self.nx, self.nxs = self.layout.nx, self.layout.nxs
         self.n, self.n_store = self.layout.n, self.layout.n_store
         # coordinates without inertia (the joint coordinates of the absolute formulation):
@@ -192,9 +192,9 @@ class NLP:
         into ``x`` (:meth:`NodeLayout.split`)."""
         return self.layout.split(x)
 
-    def join(self, q, v, qdd, a, lam, u, nu=None) -> np.ndarray:
-        """Flat iterate from the per-node arrays (``nu`` zero when not given)."""
-        return self.layout.join(q, v, qdd, a, lam, u, nu)
+    def join(self, q, v, qdd, a, lam, u, ggl=None) -> np.ndarray:
+        """Flat iterate from the per-node arrays (``ggl`` zero when not given)."""
+        return self.layout.join(q, v, qdd, a, lam, u, ggl)
 
     def retract(self, x: np.ndarray, d: np.ndarray, alpha: float = 1.0) -> np.ndarray:
         """``x ⊕ α d``: additive except for ``q``, which is integrated on the configuration manifold."""
@@ -246,7 +246,7 @@ class NLP:
         R.add("ga", "interval", 3 * nv)
         if self.stabilized:  # J_y(q_k) v_k = ẏ_d(t_k), and ν_1 = 0 (no update uses it)
             R.add("servo_v", "node", ny)
-            R.add("start_nu", "first", ny)
+            R.add("start_ggl", "first", ny)
         if m and self.options.consistent_start:
             # consistent DAE start: the velocity-level closure B(q_1) v_1 = 0 (without it
             # the generalized-alpha velocities drift off the constraint at O(h))

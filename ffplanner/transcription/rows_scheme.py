@@ -74,7 +74,7 @@ class SchemeRows:
             P.add("ga_q0", rq[:, :, None], c0("q")[:, None, :])
             P.add("ga_q1", rq[:, :, None], c1("q")[:, None, :])
         if self.stabilized:
-            P.add("ga_q_nu1", rq[:, :, None], L.cols("nu")[1:, None, :])
+            P.add("ga_q_ggl1", rq[:, :, None], L.cols("ggl")[1:, None, :])
         for key, node, rv_ in (("rest_start", 0, self.rest_v[0]), ("rest_end", N - 1, self.rest_v[1])):
             if key in self.rows:
                 entries.append((key, self.rows.rows(key), L.cols("v")[node, rv_], 1.0))
@@ -130,7 +130,7 @@ class SchemeRows:
                 J0[k] = pin.dDifference(model, z["q"][k], z["q"][k + 1], pin.ARG0)
                 J1[k] = pin.dDifference(model, z["q"][k], z["q"][k + 1], pin.ARG1)
         if self.stabilized:
-            J1 -= data.Hnu[1:]  # ∂(J_yᵀ ν)/∂q at q_{k+1}
-            J[sl["ga_q_nu1"]] = (-data.Jy[1:].transpose(0, 2, 1)).ravel()
+            J1 -= data.Hggl[1:]  # ∂(J_yᵀ ν)/∂q at q_{k+1}
+            J[sl["ga_q_ggl1"]] = (-data.Jy[1:].transpose(0, 2, 1)).ravel()
         J[sl["ga_q0"]] = J0.ravel()
         J[sl["ga_q1"]] = J1.ravel()

@@ -12,7 +12,7 @@ from ffplanner.transcription.pattern import Pattern
 
 
 class ServoRows:
-    """Rows ``servo`` (N × ny) and, stabilized, ``servo_v`` (N × ny) and ``start_nu`` (ny)."""
+    """Rows ``servo`` (N × ny) and, stabilized, ``servo_v`` (N × ny) and ``start_ggl`` (ny)."""
 
     def __init__(self, system, layout: NodeLayout, rows: RowLayout, y_des, yd_des, stabilized: bool) -> None:
         self.system = system
@@ -31,8 +31,8 @@ class ServoRows:
             rsv = self.rows.rows("servo_v")
             P.add("servo_v_q", rsv[:, :, None], L.cols("q", nv)[:, None, :])
             P.add("servo_v_v", rsv[:, :, None], L.cols("v")[:, None, :])
-            P.add("start_nu", self.rows.rows("start_nu"), L.cols("nu")[0])
-            const["start_nu"] = np.ones(L.nnu)
+            P.add("start_ggl", self.rows.rows("start_ggl"), L.cols("ggl")[0])
+            const["start_ggl"] = np.ones(L.nggl)
 
     def residual(self, z: dict[str, np.ndarray], data: NLPData, c: np.ndarray) -> None:
         """Write the rows' residuals into ``c`` (outputs from the node evaluation)."""
@@ -40,23 +40,23 @@ class ServoRows:
         c[row["servo"]] = (data.Y - self.y_des).ravel()
         if self.stabilized:
             c[row["servo_v"]] = (np.einsum("kij,kj->ki", data.Jy, z["v"]) - self.yd_des).ravel()
-            c[row["start_nu"]] = z["nu"][0]
+            c[row["start_ggl"]] = z["ggl"][0]
 
     def ggl(self, z: dict[str, np.ndarray], data: NLPData) -> np.ndarray | None:
         """The GGL correction ``J_y(q_{k+1})ᵀ ν_{k+1}`` of every interval (None unless stabilized)."""
         if not self.stabilized:
             return None
-        return np.einsum("kij,ki->kj", data.Jy[1:], z["nu"][1:])
+        return np.einsum("kij,ki->kj", data.Jy[1:], z["ggl"][1:])
 
     def jacobian(self, z: dict[str, np.ndarray], data: NLPData, P: Pattern) -> None:
         """Write the rows' Jacobian values into ``data.jac``; stabilized, also
-        ``data.dJv`` and ``data.Hnu`` (the scheme's rows use ``Hnu``)."""
+        ``data.dJv`` and ``data.Hggl`` (the scheme's rows use ``Hggl``)."""
         J, s = data.jac, P.slices
         J[s["servo_q"]] = data.Jy.ravel()
         if self.stabilized:
             for k in range(self.layout.N):
-                data.dJv[k], data.Hnu[k] = output_second_derivatives(
-                    self.system, z["q"][k], z["v"][k], z["nu"][k]
+                data.dJv[k], data.Hggl[k] = output_second_derivatives(
+                    self.system, z["q"][k], z["v"][k], z["ggl"][k]
                 )
             J[s["servo_v_v"]] = data.Jy.ravel()
             J[s["servo_v_q"]] = data.dJv.ravel()

@@ -19,7 +19,7 @@ from ffplanner.analysis.zero_dynamics import HorizonAdvice
 from ffplanner.errors import ConfigError
 
 #: the per-node arrays of a start, as :meth:`NodeLayout.split` names them
-ARRAYS = ("q", "v", "qdd", "a", "lam", "u", "nu")
+ARRAYS = ("q", "v", "qdd", "a", "lam", "u", "ggl")
 
 
 @dataclass(frozen=True)
@@ -88,7 +88,7 @@ class WarmStart:
                 or number of closures), naming the array and both sizes.
         """
         L = nlp.layout
-        want = {k: s for k, s in L.store_sizes.items() if k != "nu"}
+        want = {k: s for k, s in L.store_sizes.items() if k != "ggl"}
         for k, size in want.items():
             got = self.arrays[k].shape[1]
             if got != size:
@@ -99,9 +99,9 @@ class WarmStart:
                     expected="a plan of the same system and formulation",
                 )
         arrays = dict(self.arrays)
-        nu = arrays.get("nu")
-        if nu is None or nu.shape[1] != L.nnu:
-            arrays["nu"] = np.zeros((len(self.t), L.nnu))
+        ggl = arrays.get("ggl")
+        if ggl is None or ggl.shape[1] != L.nggl:
+            arrays["ggl"] = np.zeros((len(self.t), L.nggl))
         t_new = np.clip(np.asarray(nlp.t) + self.time_shift, self.t[0], self.t[-1])
         out = interpolate_plan(nlp.system.model, L.euclidean, self.t, arrays, t_new)
         return L.join(**{k: out[k] for k in ARRAYS})
