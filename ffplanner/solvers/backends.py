@@ -16,7 +16,7 @@ import numpy as np
 
 from ffplanner.solvers.qp import KKTQP, ProxSuiteQP, QPBackend
 from ffplanner.solvers.qp_basis import BasisQP
-from ffplanner.solvers.qp_bounds import NullspaceQP
+from ffplanner.solvers.qp_bounds import BoundsQP
 
 
 @dataclass(frozen=True)
@@ -36,7 +36,7 @@ class QPStructure:
 #: backend name → constructor for a :class:`QPStructure`
 REGISTRY: dict[str, Callable[[QPStructure], QPBackend]] = {
     "basis": lambda s: BasisQP(s.var_node, s.row_node),
-    "nullspace": lambda s: NullspaceQP(s.var_node, s.row_node, s.n_in),
+    "nullspace": lambda s: BoundsQP(s.var_node, s.row_node, s.n_in),
     "kkt": lambda s: KKTQP(s.var_node, s.row_node),
     "proxsuite": lambda s: ProxSuiteQP(
         len(s.var_node), len(s.row_node), s.n_in, s.eps_abs, s.mu_eq, s.max_iter

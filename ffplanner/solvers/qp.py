@@ -9,13 +9,13 @@ convention (``H d + g + Aᵀ y + Cᵀ z = 0``).
   so it is banded (LAPACK band LU; SuperLU as fallback) and its cost linear in the horizon.
 - :class:`ffplanner.solvers.qp_basis.BasisQP`: equality-only QPs by a null-space method on a
   basis of the equality Jacobian (half the band, half the size: the default).
-- :class:`ffplanner.solvers.qp_bounds.NullspaceQP`: with inequality rows (the default there).
+- :class:`ffplanner.solvers.qp_bounds.BoundsQP`: with inequality rows (the default there).
 
-Why not ProxSuite: on this problem class the reduced Hessian has curvatures as small as the
-control regularization (``2 h ε ≈ 1e-10``), and ProxSuite's proximal iterations then
-either crawl (``ρ = 1e-6``) or break down numerically (``ρ ≤ 1e-8`` at N ≥ 400). The
-KKT solve is exact to rounding at every N. ``backend="auto"`` takes the basis solve when
-the problem has no inequality rows and the null-space backend otherwise.
+The reduced Hessians of this problem class are nearly flat, which ProxSuite's proximal
+iterations do not handle (docs/solver.md, "Why not ProxSuite"); the KKT and basis solves
+are exact to rounding. ``backend="auto"`` takes the basis solve when the problem has no
+inequality rows and :class:`~ffplanner.solvers.qp_bounds.BoundsQP` otherwise
+(:mod:`ffplanner.solvers.backends`).
 """
 
 from __future__ import annotations

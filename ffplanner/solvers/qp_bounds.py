@@ -3,11 +3,7 @@
 ``min ½ dᵀ H d + gᵀ d  s.t.  A d = b,  lo ≤ C d ≤ up`` (ProxSuite's sign convention for
 the multipliers: ``H d + g + Aᵀ y + Cᵀ z = 0``).
 
-Why not ProxSuite's sparse backend directly: on this problem class the equality rows
-leave only ``r = n − n_eq`` free directions (``2 nv`` + the spurious start modes: 8 on
-the serial case at any N) and the reduced Hessian has curvatures down to ``2 h ε ≈
-1e-11``; measured on the serial case at N = 100 with torque bounds, ProxSuite's sparse
-solver ran 1000 iterations per QP (160 s for one SQP iteration) without an answer.
+ProxSuite's sparse backend fails on these QPs (docs/solver.md, "Why not ProxSuite").
 Here instead:
 
 1. the equality-constrained QP is solved exactly by :class:`ffplanner.solvers.qp_basis.BasisQP`
@@ -18,8 +14,7 @@ Here instead:
    projected by one LU of ``[[I, Aᵀ], [A, 0]]``);
 3. the reduced QP in ``w`` (``d = d₀ + Z w``, ``r`` unknowns) is whitened by the
    eigen-decomposition of ``Zᵀ H Z`` into a least-distance problem, solved exactly by
-   Lawson & Hanson's NNLS reduction (ProxSuite's dense backend stalled at max_iter on
-   the thin feasible sets of the elastic mode), then polished on its active set by one
+   Lawson & Hanson's NNLS reduction, then polished on its active set by one
    small equality-constrained solve (NNLS alone leaves bounds that pin the step ~1e-9
    off);
 4. if no ``w`` satisfies the bounds (an LP in ``r + 1`` unknowns, HiGHS), the bounds
@@ -48,7 +43,7 @@ _log = logging.getLogger(__name__)
 _INF = 1e19  # bounds beyond this are "none"
 
 
-class NullspaceQP:
+class BoundsQP:
     """Equality KKT solve with a dense reduced QP for the active bounds.
 
     Args:
