@@ -207,6 +207,8 @@ def _solver_line(record: SolverRecord | None) -> str:
     text = f"solver: {record.termination} termination, {record.hessian} Hessian"
     if record.hessian_switch_iteration is not None:
         text += f" (switched to the exact Hessian at iteration {record.hessian_switch_iteration})"
+    if record.strategy != record.hessian:  # the damped or inertia-corrected strategy
+        text += f", last step {record.strategy}"
     if record.soc_steps:
         text += f", {record.soc_steps} second-order corrections"
     return text
