@@ -108,3 +108,29 @@ def _private_imports() -> list[str]:
 
 def test_no_private_name_is_imported_from_another_module():
     assert _private_imports() == []
+
+
+#: the most lines one module may have: one job per module
+MAX_LINES = 500
+
+
+def test_no_module_is_over_the_line_limit():
+    sizes = {
+        str(p.relative_to(PACKAGE.parent)): len(p.read_text(encoding="utf-8").splitlines())
+        for p in PACKAGE.rglob("*.py")
+    }
+    assert len(sizes) > 40
+    assert {m: n for m, n in sizes.items() if n > MAX_LINES} == {}
+
+
+def test_no_nlp_solver_is_called_inside_the_package():
+    """The peers the benchmarks compare with (CasADi's nlpsol, IPOPT, acados) live in
+    benchmarks/, so the package never needs them."""
+    words = ("nlpsol", "import casadi", "from casadi", "acados_template", "acadosocp")
+    hits = [
+        f"{p.relative_to(PACKAGE.parent)}: {w}"
+        for p in PACKAGE.rglob("*.py")
+        for w in words
+        if w in p.read_text(encoding="utf-8").lower()
+    ]
+    assert hits == []
