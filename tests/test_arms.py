@@ -3,11 +3,20 @@ and default plans of unseen arms with an elastic joint under gravity (docs/any-u
 
 from __future__ import annotations
 
+import logging
+import shutil
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 
+import ffplanner
+from ffplanner.analysis.boundary import moving_start
+from ffplanner.analysis.zero_dynamics import check_horizon
 from ffplanner.model import robots
 from ffplanner.model.load import load_system
+from ffplanner.planner import build
+from ffplanner.transcription.guess import rigid_guess
 
 
 def _link_position(robot: str, link: str, seed: dict[str, float]) -> np.ndarray:
@@ -38,3 +47,44 @@ def test_an_output_on_a_link_that_shares_its_name_with_a_joint_is_the_link():
             pin.framesForwardKinematics(s.model, data, q)
             want = _link_position("so100", "gripper", {k: v for k, v in seed.items()})
             assert np.allclose(data.oMf[s.outputs[0].frame_id].translation, want, atol=1e-12)
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _task_without_rest(robot: str, tmp_path: Path, rest: str | None) -> Path:
+    """A copy of robots/<robot> whose task has ``rest`` replaced (``None``: no rest rows)."""
+    dst = tmp_path / robot
+    shutil.copytree(ROOT / "robots" / robot, dst)
+    text = "\n".join(ln for ln in (dst / "task.yaml").read_text().splitlines() if not ln.startswith("rest:"))
+    (dst / "task.yaml").write_text(text + (f"\nrest: {rest}\n" if rest else "\n"))
+    return dst / "task.yaml"
+
+
+def test_rest_end_on_a_decaying_zero_dynamics_is_named(tmp_path, caplog):
+    """rest.end on a zero dynamics without an unstable mode at the end (UR10's elbow:
+    −4.3 ± 35.7j 1/s) draws a warning naming the cure; on a saddle (UR5's) it does not."""
+    for robot, want in (("ur10_static", True), ("ur5_static", False)):
+        task = ffplanner.load_task(_task_without_rest(robot, tmp_path, "{start: all, end: passive}"))
+        nlp = build(task.problem, task.transcription)
+        caplog.clear()
+        with caplog.at_level(logging.WARNING, logger="ffplanner.analysis.zero_dynamics"):
+            adv = check_horizon(nlp, rigid_guess(nlp, task.problem.seed))
+        assert adv is not None and adv.end.minimum_phase == want
+        hit = [r.getMessage() for r in caplog.records if "rest.end" in r.getMessage()]
+        assert bool(hit) == want, hit
+        if want:
+            assert "drop 'end' from 'rest'" in hit[0]
+
+
+def test_a_plan_that_leaves_a_resting_start_moving_is_noted(tmp_path):
+    """Without rest rows the gravity-loaded UR5's plan starts moving (the free first
+    state); the note names the joint and the rest row; with 'rest: {start: all}' no note."""
+    free = ffplanner.load_task(_task_without_rest("ur5_static", tmp_path, None)).override(tol=0)
+    r = ffplanner.plan(free)
+    note = moving_start(r, free.problem.rest)
+    assert note is not None and "rest: {start: all}" in note
+    assert f"{np.abs(r.v[0]).max():.3g}" in note
+    rested = ffplanner.load_task(ROOT / "robots" / "ur5_static" / "task.yaml").override(tol=0)
+    r2 = ffplanner.plan(rested)
+    assert np.abs(r2.v[0]).max() < 1e-9 and moving_start(r2, rested.problem.rest) is None

@@ -311,6 +311,22 @@ def check_horizon(
                 want,
                 100 * math.exp(-chosen / (want / n_time_constants)),
             )
+    rest = getattr(nlp.problem, "rest", None)
+    decaying = len(adv.end.stable) and adv.end.minimum_phase and not len(adv.end.marginal)
+    if rest is not None and rest.end and decaying:
+        # with the outputs held the internal motion is autonomous and decays: the end rows
+        # can be met only through the start's transient, decayed over the whole horizon
+        _log.warning(
+            "rest.end asks the %s velocities to vanish at the last node, but the zero "
+            "dynamics at the end has no unstable mode (eigenvalues %s 1/s): only the "
+            "start's decayed transient can meet it, the rows are nearly singular and the "
+            "SQP may fail; drop 'end' from 'rest' (with post-actuation of %.3g s the "
+            "passive motion decays by itself to ~%.1f %%)",
+            rest.at(True),
+            np.array2string(adv.end.eigenvalues, precision=3),
+            hz.post,
+            100 * math.exp(-hz.post / (adv.post / n_time_constants)) if adv.post > 0 else 0.0,
+        )
     _log.info(
         "zero dynamics: start %s, end %s 1/s; suggested pre %.3g s, post %.3g s",
         np.array2string(adv.start.eigenvalues, precision=3),

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ffplanner.analysis.boundary import moving_start
 from ffplanner.errors import ConfigError
 from ffplanner.planner import plan
 from ffplanner.problem.task import load_task
@@ -175,6 +176,9 @@ def run(args) -> int:
     ]
     if result.accuracy is not None:
         lines += result.accuracy.lines()
+    note = moving_start(result, task.problem.rest)
+    if note is not None:
+        lines.append(f"note: {note}")
     if not result.converged:
         write_run(result, diag)
         print("\n".join(lines), file=sys.stderr)
