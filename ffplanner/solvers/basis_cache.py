@@ -35,7 +35,7 @@ class BasisCache:
     and the node of every unknown and row, shared by the solves of one process.
 
     The first QP of a solve otherwise picks its basis afresh (a band LU of ``Aᵀ`` and
-    the scatter maps: 2.3× the cost of a later QP); re-solves of the same task, its
+    the scatter maps, a few times the cost of a later QP); re-solves of the same task, its
     warm starts and parameter studies have the same pattern. A cached pick is checked
     by the residuals of the solve like any other, and replaced when it fails there.
     """

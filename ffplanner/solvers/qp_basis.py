@@ -9,7 +9,7 @@ square. Splitting the unknowns into ``m`` basic and ``r`` free ones,
 
 1. ``A_B`` (the basic columns, rows and columns ordered node by node) is banded with
    about half the band of the KKT matrix and half its size: its LU costs about a
-   quarter of the KKT LU (0.56 ms against 2.2 ms on the serial case at N = 100);
+   quarter of the KKT LU (docs/qp-basis.md has the timings);
 2. ``d = d_p + Z w`` with ``A_B d_p,B = b``, ``Z = [−A_B⁻¹ A_F; I]`` (``r + 1``
    right-hand sides of the same LU), and the reduced ``(Zᵀ H Z) w = −Zᵀ (g + H d_p)``,
    an ``r × r`` system;

@@ -70,8 +70,8 @@ class TranscriptionOptions:
         convexify: clip negative eigenvalues of each node's Hessian block (needed by the
             ProxSuite backend with ``hessian="exact"``; the KKT backend does not need it).
         stabilized: servo constraints at position and velocity level with the GGL
-            correction in the position update (see the module docstring). On the serial
-            case at N = 100 it brings T1 from 2.7 % to 1.0 % of stable inversion.
+            correction in the position update (see the module docstring; its effect on
+            the serial case is measured in docs/verification.md).
     """
 
     scheme: GeneralizedAlpha = field(default_factory=GeneralizedAlpha)

@@ -154,7 +154,7 @@ def _color_of(geom) -> tuple[tuple[int, int, int], float]:
 
 def _collada_groups(path: str) -> dict[tuple, list[tuple[np.ndarray, np.ndarray]]] | None:
     """A COLLADA file's triangles grouped by diffuse colour, read with pycollada directly
-    (trimesh's loader merges vertices first, 0.5 s of the Panda's 1.3 s); ``None`` when
+    (trimesh's loader merges vertices first, which dominated the page's build); ``None`` when
     pycollada cannot read it."""
     import collada
 

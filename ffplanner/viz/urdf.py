@@ -1,7 +1,7 @@
 """The URDF's visuals for the playback, read without loading any mesh.
 
-``pin.buildGeomFromUrdf`` builds a collision BVH for every mesh (0.6 s for the UR5,
-0.9 s for the Panda) that a drawing never uses. Here the ``<visual>`` elements are read
+``pin.buildGeomFromUrdf`` builds a collision BVH for every mesh, which a drawing never
+uses and which cost most of a page's build. Here the ``<visual>`` elements are read
 from the URDF (size-capped parse) and attached to the link's frame of the page's model
 (so locked joints and a root joint work as in the planner's model); mesh files are read
 later, once, by :mod:`ffplanner.viz.mesh`. The objects carry the attributes the scene
