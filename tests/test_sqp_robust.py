@@ -16,6 +16,7 @@ from factories import ROOT, serial_task
 
 import ffplanner
 from ffplanner.errors import ConfigError
+from ffplanner.problem.limits import Rest
 from ffplanner.solvers import sqp
 from ffplanner.solvers.qp_basis import BasisQP
 from ffplanner.solvers.sqp_measures import Scales, with_diagonal
@@ -337,8 +338,10 @@ def test_reference_case_keeps_the_plain_path():
 
 def test_elastic_arm_needs_the_switch():
     """Kinova with an elastic elbow at N = 40: Gauss-Newton alone stalls (short steps),
-    with the switch to the exact Hessian the plan converges."""
+    with the switch to the exact Hessian the plan converges (the free start: without the
+    task's rest row)."""
     task = ffplanner.load_task(ROOT / "robots/kinova_elastic/task.yaml").override(nodes=40)
+    task = replace(task, problem=replace(task.problem, rest=Rest()))
     nlp = ffplanner.build(task.problem, task.transcription)
     x0 = rigid_guess(nlp, task.problem.seed)
     off = sqp.solve(nlp, x0, replace(task.solver, hessian_switch=False, max_iterations=15))

@@ -19,3 +19,7 @@ initial_guess:
   # Kinova's home pose [rad]
   seed: {j2s6s200_joint_1: 4.80, j2s6s200_joint_2: 2.92, j2s6s200_joint_3: 1.00,
          j2s6s200_joint_4: 4.20, j2s6s200_joint_5: 1.44, j2s6s200_joint_6: 1.32}
+# at rest in the static equilibrium at the start (all velocities zero); the end needs no row:
+# the zero dynamics there decays (with end: passive the rows are nearly singular); without
+# it the plan starts moving (docs/any-urdf.md, "Arms of example-robot-data")
+rest: {start: all}

@@ -20,3 +20,7 @@ initial_guess:
   seed: {panda_joint1: 0.0, panda_joint2: -0.3, panda_joint3: 0.6, panda_joint4: -2.0,
          panda_joint5: 0.0, panda_joint6: 1.9, panda_joint7: 0.785,
          panda_finger_joint1: 0.02, panda_finger_joint2: 0.02}
+# at rest in the static equilibrium at the start (all velocities zero); the end needs no row:
+# the zero dynamics there decays (with end: passive the rows are nearly singular); without
+# it the plan starts moving (docs/any-urdf.md, "Arms of example-robot-data")
+rest: {start: all}
