@@ -83,12 +83,15 @@ def test_a_plan_that_leaves_a_resting_start_moving_is_noted(tmp_path):
     state); the note names the joint and the rest row; with 'rest: {start: all}' no note."""
     free = ffplanner.load_task(_task_without_rest("ur5_static", tmp_path, None)).override(tol=0)
     r = ffplanner.plan(free)
-    note = moving_start(r, free.problem.rest)
+    note = moving_start(r, free.problem.rest, free.problem.system.model.gravity.linear)
     assert note is not None and "rest: {start: all}" in note
     assert f"{np.abs(r.v[0]).max():.3g}" in note
     rested = ffplanner.load_task(ROOT / "robots" / "ur5_static" / "task.yaml").override(tol=0)
     r2 = ffplanner.plan(rested)
-    assert np.abs(r2.v[0]).max() < 1e-9 and moving_start(r2, rested.problem.rest) is None
+    assert np.abs(r2.v[0]).max() < 1e-9
+    assert moving_start(r2, rested.problem.rest, rested.problem.system.model.gravity.linear) is None
+    # without gravity a moving start is the bounded inverse's pre-actuation: no note
+    assert moving_start(r, free.problem.rest, np.zeros(3)) is None
 
 
 def _zigzag(u: np.ndarray) -> np.ndarray:

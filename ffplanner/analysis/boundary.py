@@ -17,11 +17,15 @@ from ffplanner.run.result import Result
 MOVING = 1e-3
 
 
-def moving_start(result: Result, rest: Rest) -> str | None:
+def moving_start(result: Result, rest: Rest, gravity: np.ndarray) -> str | None:
     """A sentence when the plan's first state moves although its outputs start at rest
-    (the first two nodes' desired outputs equal: a pre-actuation phase) and the task has
-    no ``rest.start`` row; else ``None``."""
-    if rest.start or len(result.t) < 2 or not np.allclose(result.y_des[0], result.y_des[1], atol=1e-12):
+    (the first two nodes' desired outputs equal: a pre-actuation phase), gravity loads
+    the machine (``gravity`` [m/s²]; without it a small first velocity is the bounded
+    inverse's pre-actuation, as on the paper's serial machine) and the task has no
+    ``rest.start`` row; else ``None``."""
+    if rest.start or not np.any(gravity) or len(result.t) < 2:
+        return None
+    if not np.allclose(result.y_des[0], result.y_des[1], atol=1e-12):
         return None
     v0 = np.abs(result.v[0])
     k = int(np.argmax(v0))

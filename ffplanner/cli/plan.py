@@ -176,7 +176,7 @@ def run(args) -> int:
     ]
     if result.accuracy is not None:
         lines += result.accuracy.lines()
-    note = moving_start(result, task.problem.rest)
+    note = moving_start(result, task.problem.rest, task.problem.system.model.gravity.linear)
     if note is not None:
         lines.append(f"note: {note}")
     if not result.converged:
