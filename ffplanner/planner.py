@@ -288,7 +288,7 @@ def plan(
                 # an oscillating plan is an artefact: no start for the finer grid
                 warm = None if est.oscillations else WarmStart.from_iterate(nlp, x)
                 continue
-            reason = _unresolved_reason(est, err, accuracy, why, model_system, advice)
+            reason = _unresolved_reason(est, err, accuracy, why, model_system, advice, problem.rest)
             result.status = Status.UNRESOLVED
         elif len(levels) > 1:
             result, est = _optimized(
@@ -447,7 +447,7 @@ def _fast_mode_step(advice) -> str:
     return f"; the fastest zero-dynamics mode ({w:.3g} 1/s) needs steps h <= {_RESOLVED / w:.3g} s"
 
 
-def _unresolved_reason(est, err, acc, why, system, advice) -> str:
+def _unresolved_reason(est, err, acc, why, system, advice, rest=None) -> str:
     parts = [f"refinement stopped at {why}"]
     if err > acc.tolerance:
         out = max(est.estimated_output_error, key=est.estimated_output_error.get)
@@ -456,6 +456,14 @@ def _unresolved_reason(est, err, acc, why, system, advice) -> str:
             f"the estimated output error of '{out}' is {err:.3g} > tolerance "
             f"{acc.tolerance:g} (worst at node {k}, t = {tk:.4f} s)"
         )
+        if k <= 1 and rest is not None and rest.start:
+            # measured on light arms (docs/any-urdf.md): v_1 = 0 leaves the first
+            # accelerations to the generalized-alpha start mode, which no grid resolves
+            parts.append(
+                "the error sits at the first interval, where 'rest.start' leaves the first "
+                "accelerations to the generalized-alpha start mode: drop 'rest.end' if set "
+                "(nearly singular on a decaying zero dynamics), else 'rest.start'"
+            )
     for o in est.oscillations:
         parts.append(
             f"control '{o.actuator}' oscillates from node to node (zig-zag "
