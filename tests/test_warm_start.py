@@ -55,6 +55,10 @@ def test_a_moved_path(cold, tmp_path):
     warm = ffplanner.plan(task, warm_start=cold)
     _same_plan(warm, ref)
     assert warm.iterations < ref.iterations
+    # the first step trades the path's violation [m] for a smaller relative one in the
+    # dynamics rows [N m]: the row-weighted merit takes it without a correction
+    assert warm.info.solver is not None
+    assert warm.info.solver.soc_trials == 0 and warm.info.solver.soc_steps == 0
 
 
 def test_a_changed_parameter(cold):

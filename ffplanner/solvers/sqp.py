@@ -221,6 +221,7 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
             C,
             bounds_at(x, st.sol.d),
             counts,
+            scales,
         )
         eval_time += time.perf_counter() - te
         if st.accepted is not None:

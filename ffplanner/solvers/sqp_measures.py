@@ -43,12 +43,15 @@ class Scales:
         T[:, self.nv :] = np.abs(X[:, self.nq :])
         return T.ravel()
 
+    def row_scales(self, x: np.ndarray, J: sp.spmatrix) -> np.ndarray:
+        """``s_i = max(1, Σ_j |∂c_i/∂x_j| |x_j|)`` per equality row, in the rows' units."""
+        return np.maximum(1.0, abs(J) @ self.magnitudes(x))
+
     def violation(self, x: np.ndarray, c: np.ndarray, J: sp.spmatrix, bound_violation: float = 0.0) -> float:
         """``max_i |c_i| / s_i`` (and the bound violation, absolute), dimensionless."""
         if len(c) == 0:
             return float(bound_violation)
-        s = np.maximum(1.0, abs(J) @ self.magnitudes(x))
-        return max(float(np.max(np.abs(c) / s)), float(bound_violation))
+        return max(float(np.max(np.abs(c) / self.row_scales(x, J))), float(bound_violation))
 
 
 def with_diagonal(H: sp.spmatrix, delta: float) -> sp.csc_matrix:

@@ -12,7 +12,7 @@ import scipy.sparse as sp
 
 from ffplanner.solvers.backends import QPStructure, make_backend, resolve
 from ffplanner.solvers.qp import QPBackend, QPSolution
-from ffplanner.solvers.sqp_measures import with_diagonal
+from ffplanner.solvers.sqp_measures import Scales, with_diagonal
 
 _log = logging.getLogger(__name__)
 
@@ -153,12 +153,16 @@ def line_search(
     C,
     bounds_d,
     counts: dict[str, int],
+    scales: Scales | None = None,
 ) -> Accepted | None:
     """Armijo backtracking on ``φ = f + ρ ‖c‖₁`` along ``d``, with a second-order
     correction of a rejected full step (its QP with the step's Hessian ``H``; ``correct``:
     the backend applies the inertia correction). ``bounds_d``: the inequality bounds
     relative to ``x + d`` (``(None, None)`` without rows). ``counts["soc_trials"]`` is
-    incremented per correction tried.
+    incremented per correction tried. With ``scales``, a full step the plain merit
+    rejects is judged by the merit with rows weighted by the size of their terms too
+    (:meth:`~ffplanner.solvers.sqp_measures.Scales.row_scales` at ``x``), before any
+    correction.
 
     Returns:
         the accepted step, or ``None`` when the step length falls below ``min_step``.
@@ -191,6 +195,12 @@ def line_search(
             1.0, abs(f)
         ):
             return Accepted(alpha, x_new, f_new, c_new, J_new)
+        if (
+            alpha == 1.0
+            and scales is not None
+            and _weighted_accepts(ls, f, f_new, g @ d, c, c_new, rho, scales.row_scales(x, J))
+        ):
+            return Accepted(alpha, x_new, f_new, c_new, J_new)
         if alpha == 1.0 and ls.second_order_correction:
             # second-order correction (Nocedal & Wright §18.3): the full step is
             # rejected by the curvature of c (Maratos effect); project it back with the
@@ -217,3 +227,21 @@ def line_search(
         alpha *= ls.backtrack
         if alpha < ls.min_step:
             return None
+
+
+def _weighted_accepts(ls: LineSearch, f, f_new, gd, c, c_new, rho: float, s: np.ndarray) -> bool:
+    """Armijo on the row-weighted ℓ1 merit ``f + ρ_w Σ |c_i| / s_i``, ``ρ_w = ρ max s``.
+
+    The plain ℓ1 norm adds rows of different units and sizes (the dynamics in N m with
+    terms of the size of the torques, the servo constraints in m): a step that removes
+    most of a path's violation and leaves a far smaller relative one in the dynamics
+    rows (the first step of a warm re-solve for a moved path, docs/warm-start.md) can
+    look like no progress and go through a correction. Weighted by the size of their
+    terms the rows compare as relative errors. Every row's weight ``ρ_w / s_i`` is at
+    least ``ρ``, which bounds the multipliers, so this merit is an exact penalty as the
+    plain one (Nocedal & Wright §17.2)."""
+    rho_w = rho * float(np.max(s, initial=1.0))
+    w0 = float(np.sum(np.abs(c) / s))
+    phi0 = f + rho_w * w0
+    phi = f_new + rho_w * float(np.sum(np.abs(c_new) / s))
+    return phi <= phi0 + ls.armijo * min(float(gd) - rho_w * w0, 0.0)
