@@ -101,7 +101,8 @@ def targets(rep: dict[str, Any]) -> str:
 
 def _qp_share(grp: dict[str, Any]) -> str:
     r = _runs(grp)["acados"]
-    return f"{100 * r['extra'].get('acados_time_qp_s', 0.0) / r['solve_s']:.0f} %"
+    last = (r.get("samples_solve_s") or [r["solve_s"]])[-1]  # the extras are the last repeat's
+    return f"{100 * r['extra'].get('acados_time_qp_s', 0.0) / last:.0f} %"
 
 
 def reading(rep: dict[str, Any]) -> str:
