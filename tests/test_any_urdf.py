@@ -138,6 +138,7 @@ def test_output_hessian_and_drift_fd(ur5, seed):
     assert np.allclose(drift, fd, atol=1e-6)
 
 
+@pytest.mark.slow  # over a second: not in the edit loop's fast subset
 def test_ur5_elastic_line_converges():
     task = given_grid_task(UR5 / "task.yaml").override(nodes=40)
     r = plan(task)
@@ -152,6 +153,7 @@ def test_ur5_elastic_line_converges():
     assert zd is not None and zd["suggested_pre"] > 0
 
 
+@pytest.mark.slow  # over a second: not in the edit loop's fast subset
 def test_ur5_urdf_effort_limits_active():
     """URDF effort limits (150 N m shoulders, 28 N m wrists) below the free solution's
     peaks (at the last node, where the inverse has freedom): converges, all bounds hold

@@ -78,6 +78,7 @@ def test_rest_end_on_a_decaying_zero_dynamics_is_named(tmp_path, caplog):
             assert "drop 'end' from 'rest'" in hit[0]
 
 
+@pytest.mark.slow  # over a second: not in the edit loop's fast subset
 def test_a_plan_that_leaves_a_resting_start_moving_is_noted(tmp_path):
     """Without rest rows the gravity-loaded UR5's plan starts moving (the free first
     state); the note names the joint and the rest row; with 'rest: {start: all}' no note."""

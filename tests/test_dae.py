@@ -111,6 +111,7 @@ def test_serial_absolute_formulation(serial_absolute, serial_result):
     assert np.max(np.abs(r.q[:, 3] - serial_result.q[:, 3])) < 0.01
 
 
+@pytest.mark.slow  # over a second: not in the edit loop's fast subset
 def test_fourbar_both_formulations_agree():
     task = given_grid_task(FOURBAR / "task.yaml")
     rm = ffplanner.plan(task)
@@ -123,6 +124,7 @@ def test_fourbar_both_formulations_agree():
     assert ra.objective == pytest.approx(rm.objective, rel=1e-3)
 
 
+@pytest.mark.slow  # over a second: not in the edit loop's fast subset
 def test_fourbar_stabilized_both_formulations_agree():
     """With the stabilized servo constraints both formulations reach the same J to 1e-6
     (measured 1.0e-6; 4.5e-5 without): the index-3 error differs between coordinates."""

@@ -135,6 +135,7 @@ def test_continuous_model_solves_like_revolute(stabilized):
     assert np.allclose(cont.u, rev.u, atol=1e-6 * np.abs(rev.u).max())
 
 
+@pytest.mark.slow  # over a second: not in the edit loop's fast subset
 def test_limits_on_continuous_model_match_revolute():
     """Effort, velocity and (revolute-joint) position limits on the nq != nv model: the
     rows act on the stored iterate through C_store, the QP on the tangent step through C;

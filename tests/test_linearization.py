@@ -213,6 +213,7 @@ def ur5_plan():
     return task.problem.system, res
 
 
+@pytest.mark.slow  # over a second: not in the edit loop's fast subset
 def test_lqr_stabilizes_the_gravity_loaded_ur5(ur5_plan):
     s, r = ur5_plan
     lin = linearize(s, r.q, r.v, r.u, r.t)

@@ -85,6 +85,7 @@ def serial_run(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow  # over a second: not in the edit loop's fast subset
 def test_serial_mujoco_agrees_with_own_replay(serial_run):
     task = str(ROOT / "robots" / "serial_cart" / "task.yaml")
     assert main(["replay", str(serial_run), "--task", task, "--no-plot", "--quiet"]) == 0

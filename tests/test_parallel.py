@@ -72,6 +72,7 @@ def test_classical_method_diverges_on_parallel_machine(parallel):
     assert np.abs(r.u).max() > 10 * np.abs(parallel.u).max() or "Newton" in r.reason
 
 
+@pytest.mark.slow  # over a second: not in the edit loop's fast subset
 def test_parallel_absolute_formulation(parallel):
     """The paper solves this machine in absolute coordinates: same J to O(h²)."""
     r = ffplanner.plan(given_grid_task(TASK).override(formulation="absolute"))

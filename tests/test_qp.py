@@ -98,6 +98,7 @@ def test_many_free_directions_stay_with_the_kkt_lu(serial_qp):
     assert _kkt_residual(H, g, A, b, s.d, s.y) < 1e-10
 
 
+@pytest.mark.slow  # over a second: not in the edit loop's fast subset
 @pytest.mark.parametrize("formulation", ["minimal", "absolute"])
 def test_sqp_backends_agree(formulation):
     task = serial_task(nodes=40, formulation=formulation)

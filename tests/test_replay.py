@@ -79,6 +79,7 @@ def test_replay_deviation_is_bounded_on_the_reference_run(task, run100):
     assert np.allclose(rep.q[0], run100.q[0]) and np.allclose(rep.v[0], run100.v[0])
 
 
+@pytest.mark.slow  # over a second: not in the edit loop's fast subset
 def test_replay_sees_wrong_controls(task, run100):
     """A 2 % error in the feed-forward shows up as a much larger deviation."""
     bad = replace(run100, u=run100.u * 1.02)
@@ -87,6 +88,7 @@ def test_replay_sees_wrong_controls(task, run100):
     assert rep_bad.max_deviation("tip") > 5 * rep_ok.max_deviation("tip")
 
 
+@pytest.mark.slow  # over a second: not in the edit loop's fast subset
 def test_replay_converges_with_the_grid(task, run100):
     t50 = task.override(nodes=50)
     r50 = plan(t50)
@@ -97,6 +99,7 @@ def test_replay_converges_with_the_grid(task, run100):
     assert 1.6 < order < 2.6  # generalized-alpha is second order (measured 2.05)
 
 
+@pytest.mark.slow  # over a second: not in the edit loop's fast subset
 def test_stabilized_replay_is_second_order_too(task):
     """The stabilized run's u is closer to stable inversion, but its replay is not
     closer to the path (measured 20.1 / 4.97 mm at N = 50 / 100 against 16.1 / 3.87):
@@ -111,6 +114,7 @@ def test_stabilized_replay_is_second_order_too(task):
     assert dev[100] < 8e-3
 
 
+@pytest.mark.slow  # over a second: not in the edit loop's fast subset
 def test_feedforward_plus_weak_pd_beats_pd_alone(task, run100):
     sys = task.problem.system
     ff_pd = replay(run100, sys, ReplayOptions(kp=100.0, kd=20.0))
@@ -151,6 +155,7 @@ def test_sampling_between_nodes_needs_the_reference(task, run100):
         replay(run100, task.problem.system, ReplayOptions(samples_per_interval=3))
 
 
+@pytest.mark.slow  # over a second: not in the edit loop's fast subset
 def test_write_replay_adds_files_and_leaves_the_run_intact(tmp_path, task, run100):
     run = write_run(run100, tmp_path / "run")
     before = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in run.iterdir()}
@@ -253,6 +258,7 @@ def test_lie_group_replay_matches_the_euclidean_one(tmp_path):
         assert np.allclose(a.y, b.y, atol=1e-9)
 
 
+@pytest.mark.slow  # over a second: not in the edit loop's fast subset
 def test_absolute_formulation_run_replays_on_the_minimal_tree(task):
     """An absolute-coordinate run (16 coordinates) replays on the 4-coordinate tree."""
     from ffplanner.analysis.replay import minimal_view
@@ -369,6 +375,7 @@ def test_non_uniform_grid_replays_the_same_controls(serial60):
     assert lqr.max_deviation("tip") < a.max_deviation("tip")
 
 
+@pytest.mark.slow  # over a second: not in the edit loop's fast subset
 def test_cli_replay_lqr(tmp_path, ur5, capsys):
     task, res = ur5
     run = write_run(res, tmp_path / "ur5")

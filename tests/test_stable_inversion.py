@@ -87,6 +87,7 @@ def test_planner_agrees_with_stable_inversion(task, inversion):
     assert c["u"]["joint1"] < 0.04
 
 
+@pytest.mark.slow  # over a second: not in the edit loop's fast subset
 def test_stabilized_planner_agrees_with_stable_inversion(task, inversion):
     """The stabilized index-2 servo constraints (velocity-level rows + GGL correction)
     remove most of that oscillation: T1 within 2 % at N = 100 (measured 1.01 %)."""
@@ -101,6 +102,7 @@ def test_stabilized_planner_agrees_with_stable_inversion(task, inversion):
     assert c["u"]["joint1"] < 0.6 * ref["u"]["joint1"]
 
 
+@pytest.mark.slow  # over a second: not in the edit loop's fast subset
 def test_T1_agrees_within_two_percent_at_150_nodes(task, inversion):
     """The paper's reference grid for T1 (Fig. 11) is 150 steps: 1.2 % there."""
     t150 = task.override(nodes=150)

@@ -247,6 +247,7 @@ def test_live_server_serves_viewer_and_scene_then_releases_port(serial_run):
     assert port_is_free(server.port)
 
 
+@pytest.mark.slow  # over a second: not in the edit loop's fast subset
 def test_view_command_serves_until_interrupted(serial_run_dir):
     port = free_port()
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}

@@ -69,6 +69,7 @@ def test_a_changed_parameter(cold):
     assert warm.iterations < ref.iterations
 
 
+@pytest.mark.slow  # over a second: not in the edit loop's fast subset
 def test_another_grid_and_a_shifted_horizon(cold):
     finer = serial_task(nodes=2 * N)
     ref = ffplanner.plan(finer)
@@ -80,6 +81,7 @@ def test_another_grid_and_a_shifted_horizon(cold):
     _same_plan(shifted, cold)
 
 
+@pytest.mark.slow  # over a second: not in the edit loop's fast subset
 def test_with_refinement_the_plan_grid_is_reused():
     task = ffplanner.load_task(SERIAL_DIR / "task.yaml").override(nodes=N)
     task = task.override(tol=2e-3)
