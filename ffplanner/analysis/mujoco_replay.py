@@ -40,7 +40,7 @@ import numpy as np
 import pinocchio as pin
 
 from ffplanner.analysis.refine import hermite
-from ffplanner.analysis.replay_files import ReplayTrace, deviation_stats, gains
+from ffplanner.analysis.replay_files import ReplayTrace, check_gains, deviation_stats, gains
 from ffplanner.errors import ConfigError, FFPlannerError, ModelError
 
 if TYPE_CHECKING:
@@ -80,14 +80,7 @@ class MujocoOptions:
             raise ConfigError(f"got {ts!r}", field="timestep", expected="a step in [1e-7, 1e-2] s")
         if self.integrator not in ("RK4", "implicitfast"):
             raise ConfigError(f"got {self.integrator!r}", field="integrator", expected="RK4 or implicitfast")
-        for name in ("kp", "kd"):
-            val = np.atleast_1d(np.asarray(getattr(self, name), dtype=float))
-            if not np.all(np.isfinite(val)) or np.any(val < 0):
-                raise ConfigError(
-                    f"got {getattr(self, name)!r}",
-                    field=name,
-                    expected="gains >= 0 (a number or one per actuator)",
-                )
+        check_gains(self.kp, self.kd)
         s = self.samples_per_interval
         if isinstance(s, bool) or int(s) != s or s < 1:
             raise ConfigError(f"got {s!r}", field="samples_per_interval", expected="an integer >= 1")

@@ -64,6 +64,7 @@ from ffplanner.analysis import linearization as lz
 from ffplanner.analysis.lqr import LQRWeights, tracking_gains
 from ffplanner.analysis.replay_files import (
     ReplayTrace,
+    check_gains,
     deviation_stats,
     gains,
     plot_replays,
@@ -133,14 +134,7 @@ class ReplayOptions:
             val = getattr(self, name)
             if not (isinstance(val, (int, float)) and 0 < val < 1):
                 raise ConfigError(f"got {val!r}", field=name, expected="a number in (0, 1)")
-        for name in ("kp", "kd"):
-            val = np.atleast_1d(np.asarray(getattr(self, name), dtype=float))
-            if not np.all(np.isfinite(val)) or np.any(val < 0):
-                raise ConfigError(
-                    f"got {getattr(self, name)!r}",
-                    field=name,
-                    expected="gains >= 0 (a number or one per actuator)",
-                )
+        check_gains(self.kp, self.kd)
         if not (isinstance(self.baumgarte, (int, float)) and 0 <= self.baumgarte < 1e6):
             raise ConfigError(f"got {self.baumgarte!r}", field="baumgarte", expected="a frequency >= 0 rad/s")
         if (

@@ -63,6 +63,21 @@ def gains(val, nu: int, name: str) -> np.ndarray:
     return g
 
 
+def check_gains(kp: Any, kd: Any) -> None:
+    """The PD gains of a replay's options: finite and >= 0, a number or one per actuator
+    (their count is checked against the system by :func:`gains`).
+
+    Raises:
+        ConfigError: naming ``kp`` or ``kd``.
+    """
+    for name, value in (("kp", kp), ("kd", kd)):
+        val = np.atleast_1d(np.asarray(value, dtype=float))
+        if not np.all(np.isfinite(val)) or np.any(val < 0):
+            raise ConfigError(
+                f"got {value!r}", field=name, expected="gains >= 0 (a number or one per actuator)"
+            )
+
+
 def deviation_stats(trace: ReplayTrace, system: System) -> dict[str, Any]:
     """Max, RMS and time of the max of the output deviation, per component (``labels``)
     and per named output (``outputs``: the norm of its components, with its unit)."""
