@@ -290,13 +290,13 @@ def load_task(path: str | FsPath, system: System | None = None) -> Task:
     try:
         # motion >= 1 us: a shorter one makes 1/h^2 overflow (the check says so, not an SVD)
         horizon = Horizon(
-            hsec.number("pre", 0.0, low=0.0),
+            hsec.number("pre", 0.0),
             hsec.number("motion", low=1e-6),
-            hsec.number("post", 0.0, low=0.0),
-            int(hsec.number("nodes", integer=True, low=3)),
-        )
+            hsec.number("post", 0.0),
+            int(hsec.number("nodes", integer=True)),
+        )  # Horizon checks the ranges; the error gets the file here
     except ConfigError as exc:
-        raise ConfigError(str(exc), file=path) if exc.file is None else exc from None
+        raise (exc.relabel(exc.field, file=path) if exc.file is None else exc) from None
     try:
         law = time_law(sec.string("time_law", "quintic"))
     except ConfigError as exc:
