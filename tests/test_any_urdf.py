@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from factories import given_grid_task
+from factories import assert_pd_bars, given_grid_task, midpoint_zigzag
 
 from ffplanner.errors import ConfigError, UnknownNameError
 from ffplanner.model import robots
@@ -290,28 +290,16 @@ def test_bad_base(tmp_path):
         System.from_file(p)
 
 
-def _zigzag(u: np.ndarray) -> np.ndarray:
-    """Per actuator: the 95th percentile over the inner nodes of |u_k − (u_{k−1} + u_{k+1})/2|,
-    over max |u|."""
-    mid = np.abs(u[1:-1] - 0.5 * (u[:-2] + u[2:]))
-    return np.percentile(mid, 95, axis=0) / np.abs(u).max(axis=0)
-
-
 @pytest.mark.slow
 def test_redundant_panda_meets_the_bars_with_default_settings():
     """Six actuators for a 3-D tool position (joint 3 elastic, gravity): with the default
     refinement the plan converges, its controls are smooth and weak PD on top of the
     feed-forward keeps the tool within 1 mm, a tenth of what PD alone achieves."""
-    from ffplanner.analysis.replay import ReplayOptions, replay
     from ffplanner.problem.task import load_task
 
     task = load_task(ROOT / "robots" / "panda_redundant" / "task.yaml")
     r = plan(task)
     assert r.converged, r.status
     assert r.accuracy.estimated_output_error["hand"] <= 1e-4
-    assert np.all(_zigzag(r.u) <= 0.15), _zigzag(r.u)
-    s, ref = task.problem.system, task.problem.with_grid(r.t).reference
-    opts = dict(kp=100.0, kd=20.0, samples_per_interval=4)
-    ff_pd = replay(r, s, ReplayOptions(**opts), reference=ref).max_deviation("hand")
-    pd = replay(r, s, ReplayOptions(**opts, feedforward=False), reference=ref, check=False)
-    assert ff_pd <= 1e-3 and ff_pd <= 0.1 * pd.max_deviation("hand"), (ff_pd, pd.max_deviation("hand"))
+    assert np.all(midpoint_zigzag(r.u) <= 0.15), midpoint_zigzag(r.u)
+    assert_pd_bars(r, task, ["hand"])

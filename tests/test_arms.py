@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from factories import assert_pd_bars, midpoint_zigzag
 
 import ffplanner
 from ffplanner.analysis.boundary import moving_start
@@ -95,11 +96,6 @@ def test_a_plan_that_leaves_a_resting_start_moving_is_noted(tmp_path):
     assert moving_start(r, free.problem.rest, np.zeros(3)) is None
 
 
-def _zigzag(u: np.ndarray) -> np.ndarray:
-    """Per actuator: 95th percentile of |u_k − (u_{k−1} + u_{k+1})/2| over max |u|."""
-    return np.percentile(np.abs(u[1:-1] - 0.5 * (u[:-2] + u[2:])), 95, axis=0) / np.abs(u).max(axis=0)
-
-
 @pytest.mark.slow
 def test_unseen_z1_meets_the_bars_with_default_settings():
     """The Z1 as scripts/arms.py sets it up (elastic elbow, gravity, a pose output, the
@@ -107,19 +103,11 @@ def test_unseen_z1_meets_the_bars_with_default_settings():
     at rest, ends at rest by the decay of its zero dynamics (no end row), its controls are
     smooth, and weak PD on top keeps every output within 1 mm (1 mrad), a tenth of PD
     alone. (robots/xarm7_elastic passes the same checks, in 97 s on a loaded machine.)"""
-    from ffplanner.analysis.replay import ReplayOptions, replay
-
     task = ffplanner.load_task(ROOT / "robots" / "z1_elastic" / "task.yaml")
     r = ffplanner.plan(task)
     assert r.converged, r.status
     s = task.problem.system
     assert np.abs(r.v[0]).max() < 1e-9
     assert np.abs(r.v[-1, s.passive_v]).max() < 1e-4 and np.abs(r.v[-1]).max() < 1e-3
-    assert np.all(_zigzag(r.u) <= 0.15), _zigzag(r.u)
-    ref = task.problem.with_grid(r.t).reference
-    opts = dict(kp=100.0, kd=20.0, samples_per_interval=4)
-    ff_pd = replay(r, s, ReplayOptions(**opts), reference=ref)
-    pd = replay(r, s, ReplayOptions(**opts, feedforward=False), reference=ref, check=False)
-    for out in ("tool", "tool_rot"):
-        assert ff_pd.max_deviation(out) <= 1e-3
-        assert ff_pd.max_deviation(out) <= 0.1 * pd.max_deviation(out)
+    assert np.all(midpoint_zigzag(r.u) <= 0.15), midpoint_zigzag(r.u)
+    assert_pd_bars(r, task, ["tool", "tool_rot"])

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from factories import assert_pd_bars, midpoint_zigzag
 
 import ffplanner
 from ffplanner.errors import SingularOutputError, UnreachablePathError
@@ -161,29 +162,16 @@ def test_rest_start_and_end_take_their_own_coordinates(tmp_path):
         parse_rest({"end": "some"}, None)
 
 
-def _zigzag(u: np.ndarray) -> np.ndarray:
-    """Per actuator: 95th percentile of |u_k − (u_{k−1} + u_{k+1})/2| over max |u|."""
-    return np.percentile(np.abs(u[1:-1] - 0.5 * (u[:-2] + u[2:])), 95, axis=0) / np.abs(u).max(axis=0)
-
-
 @pytest.mark.slow
 def test_ur5_static_plan_starts_and_ends_in_the_static_equilibrium():
     """The default plan of the gravity-loaded UR5 with an elastic elbow: converged, at rest
     in the guess's static equilibrium at the start and with the elbow at rest at the end,
     smooth controls, and weak PD on top keeps the tool within 1 mm, a tenth of PD alone."""
-    from ffplanner.analysis.replay import ReplayOptions, replay
-
     task = ffplanner.load_task(ROOT / "robots" / "ur5_static" / "task.yaml")
     r = ffplanner.plan(task)
     assert r.converged, r.status
     _, z = _guess(task.override(tol=0))
     assert np.abs(r.q[0] - z["q"][0]).max() < 1e-3  # the pose the statics give [rad]
     assert np.abs(r.v[0]).max() < 1e-9 and np.abs(r.v[-1, task.problem.system.passive_v]).max() < 1e-9
-    assert np.all(_zigzag(r.u) <= 0.15), _zigzag(r.u)
-    s, ref = task.problem.system, task.problem.with_grid(r.t).reference
-    opts = dict(kp=100.0, kd=20.0, samples_per_interval=4)
-    ff_pd = replay(r, s, ReplayOptions(**opts), reference=ref)
-    pd = replay(r, s, ReplayOptions(**opts, feedforward=False), reference=ref, check=False)
-    for out in ("tool", "tool_rot"):
-        assert ff_pd.max_deviation(out) <= 1e-3
-        assert ff_pd.max_deviation(out) <= 0.1 * pd.max_deviation(out)
+    assert np.all(midpoint_zigzag(r.u) <= 0.15), midpoint_zigzag(r.u)
+    assert_pd_bars(r, task, ["tool", "tool_rot"])
