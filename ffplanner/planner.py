@@ -321,17 +321,14 @@ def _solve_level(problem: Problem, options, solver, callback, warm: WarmStart | 
     nlp = build(problem, options)
     if warm is None:
         x0 = rigid_guess(nlp, problem.seed)
-        if nlp.system.nlam == 0:  # pre/post-actuation long enough? (warns)
-            from ffplanner.analysis.zero_dynamics import check_horizon
-
-            nlp.horizon_advice = check_horizon(nlp, x0)
     else:
         x0 = warm.iterate(nlp)
         nlp.horizon_advice = warm.advice
-        if warm.advice is None and nlp.system.nlam == 0:
-            from ffplanner.analysis.zero_dynamics import check_horizon
+    if nlp.horizon_advice is None and nlp.system.nlam == 0:
+        # pre/post-actuation long enough? (warns); a warm start carries its own advice
+        from ffplanner.analysis.zero_dynamics import check_horizon
 
-            nlp.horizon_advice = check_horizon(nlp, x0)
+        nlp.horizon_advice = check_horizon(nlp, x0)
     setup = time.perf_counter() - t0
     _log.info(
         "NLP: %d variables, %d equality rows, %d inequality rows; setup %.3f s",
