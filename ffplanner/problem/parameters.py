@@ -89,6 +89,18 @@ def validate(task, params: dict[str, list]) -> dict[str, list]:
         UnknownNameError: a name that is not sweepable (the message lists the valid ones).
         ConfigError: an empty value list or a bad value.
     """
+    out = _converted(task, params)
+    for name, values in out.items():
+        for v in values:  # each value checked once, by the class it goes into
+            try:
+                _apply(task, {name: v})
+            except ConfigError as exc:
+                raise exc.relabel(f"--param {name}") from None
+    return out
+
+
+def _converted(task, params: dict[str, list]) -> dict[str, list]:
+    """The names checked and the values converted (their ranges are not checked here)."""
     if not params:
         raise ConfigError(
             "no parameters given", field="--param", expected="at least one --param NAME=V1,V2,..."
@@ -102,11 +114,6 @@ def validate(task, params: dict[str, list]) -> dict[str, list]:
         if not values:
             raise ConfigError("empty value list", field=f"--param {name}", expected="at least one value")
         out[name] = [_convert(name, v) for v in values]
-        for v in out[name]:  # each value checked once, by the class it goes into
-            try:
-                _apply(task, {name: v})
-            except ConfigError as exc:
-                raise exc.relabel(f"--param {name}") from None
     return out
 
 
@@ -119,8 +126,12 @@ def expand(params: dict[str, list]) -> list[dict[str, Any]]:
 def apply_parameters(task, values: dict[str, Any]):
     """A copy of ``task`` with parameter ``values`` applied (passive data rebuild the
     system with :class:`~ffplanner.model.system.System`'s constructor)."""
-    values = validate(task, {k: [v] for k, v in values.items()})
-    return _apply(task, {k: v[0] for k, v in values.items()})
+    params = _converted(task, {k: [v] for k, v in values.items()})
+    try:  # one build; on failure, find the value at fault and name it
+        return _apply(task, {k: v[0] for k, v in params.items()})
+    except ConfigError:
+        validate(task, params)
+        raise
 
 
 def _apply(task, values: dict[str, Any]):
