@@ -399,10 +399,7 @@ class System:
             "package_dirs": list(self.package_dirs),
             "closures": list(self.closures),
         }
-        unknown = set(changes) - set(args)
-        if unknown:
-            raise TypeError(f"System.replace: unknown argument(s) {sorted(unknown)}")
-        system = System(**{**args, **changes})
+        system = System(**{**args, **changes})  # an unknown name is a TypeError there
         system.locked = dict(self.locked)
         return system
 
