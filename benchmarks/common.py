@@ -16,11 +16,12 @@ import statistics
 import tracemalloc
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
-from importlib import metadata
 from pathlib import Path
 from typing import Any, TypedDict
 
 import numpy as np
+
+from ffplanner.run.run_info import package_versions
 
 ROOT = Path(__file__).resolve().parent.parent
 SERIAL_TASK = ROOT / "robots" / "serial_cart" / "task.yaml"
@@ -247,13 +248,8 @@ def fit_exponent(x: list[float], y: list[float]) -> float:
 
 def versions() -> dict[str, str]:
     """Versions of Python and of the packages the benchmarks use."""
-    out = {"python": platform.python_version()}
-    for pkg in ("ffplanner", "pin", "proxsuite", "casadi", "comma-deps-acados", "numpy", "scipy"):
-        try:
-            out[pkg] = metadata.version(pkg)
-        except metadata.PackageNotFoundError:
-            out[pkg] = "missing"
-    return out
+    # the packages every run records, plus the peers' ("unknown": not installed)
+    return {"python": platform.python_version(), **package_versions(("casadi", "comma-deps-acados"))}
 
 
 def machine() -> dict[str, Any]:
