@@ -50,10 +50,10 @@ def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
         worst = worst_bound(nlp.inequalities, res.x, nlp.t)
         if worst is not None:
             _log.warning("status %s: %s", res.status.value, worst)
-    sys = nlp.system
+    system = nlp.system
     z = nlp.split(res.x)
     c = nlp.constraints(res.x)
-    y = np.array([sys.output(q) for q in z["q"]])
+    y = np.array([system.output(q) for q in z["q"]])
     servo = np.abs(y - nlp.y_des)
     residuals = {
         "max_servo_error": float(servo.max()),
@@ -68,10 +68,10 @@ def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
         "stationarity": float(res.stationarity),
         "max_bound_violation": _bound_violation(nlp, res.x),
     }
-    for o in sys.outputs:
-        residuals[f"max_servo_error_{o.name}"] = float(servo[:, sys.output_slice(o.name)].max())
+    for o in system.outputs:
+        residuals[f"max_servo_error_{o.name}"] = float(servo[:, system.output_slice(o.name)].max())
     s = nlp.options.scheme
-    absolute = isinstance(sys, AbsoluteSystem)
+    absolute = isinstance(system, AbsoluteSystem)
     info = RunInfo(
         nodes=nlp.N,
         rho_inf=s.rho_inf,
@@ -83,10 +83,10 @@ def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
         motion=nlp.horizon.motion,
         post=nlp.horizon.post,
         formulation="absolute" if absolute else "minimal",
-        minimal_nq=sys.minimal.nq if absolute else sys.nq,
+        minimal_nq=system.minimal.nq if absolute else system.nq,
         # absolute coordinates: body (x, y) are centres of mass (the viewer needs it)
         body_origin="com" if absolute else None,
-        system=sys.name,
+        system=system.name,
         problem=nlp.problem.name,
         objective_regularized=nlp.objective(res.x, regularized=True),
         control_regularization=nlp.options.control_regularization,
@@ -96,11 +96,11 @@ def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
         max_abs_ggl_multiplier=(float(np.abs(z["ggl"]).max(initial=0.0)) if nlp.options.stabilized else None),
         max_abs_u=np.abs(z["u"]).max(axis=0).tolist(),
         zero_dynamics=(nlp.horizon_advice.as_dict() if nlp.horizon_advice is not None else None),
-        urdf=sys.urdf,
-        package_dirs=list(sys.package_dirs),
-        system_file=None if sys.source is None else str(sys.source),
-        output_frames={o.name: o.frame for o in sys.outputs},
-        plane=sys.plane,
+        urdf=system.urdf,
+        package_dirs=list(system.package_dirs),
+        system_file=None if system.source is None else str(system.source),
+        output_frames={o.name: o.frame for o in system.outputs},
+        plane=system.plane,
         versions=package_versions(),
         # which strategies the SQP ran (its termination test, Hessian switches, ...)
         solver=SolverRecord(
@@ -128,10 +128,12 @@ def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
     # "β": the elastic passive joints (spring or damper); on closed loops the other passive
     # joints (prismatic legs, plate revolutes) are just kinematics
     beta = [
-        (p, i) for p, i in zip(sys.passive, sys.passive_v, strict=True) if p.stiffness > 0 or p.damping > 0
-    ] or list(zip(sys.passive, sys.passive_v, strict=True))
-    if not sys.is_euclidean:  # β on the manifold: the tangent displacement from rest
-        disp = np.array([sys.elastic_displacement(q) for q in z["q"]])
+        (p, i)
+        for p, i in zip(system.passive, system.passive_v, strict=True)
+        if p.stiffness > 0 or p.damping > 0
+    ] or list(zip(system.passive, system.passive_v, strict=True))
+    if not system.is_euclidean:  # β on the manifold: the tangent displacement from rest
+        disp = np.array([system.elastic_displacement(q) for q in z["q"]])
         info.beta = disp[:, [int(i) for _, i in beta]].tolist()
     return Result(
         t=nlp.t.copy(),
@@ -143,10 +145,10 @@ def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
         u=z["u"].copy(),
         y=y,
         y_des=nlp.y_des.copy(),
-        joint_names=sys.joint_names,
-        coordinate_names=sys.coordinate_names,
-        actuator_names=list(sys.actuated),
-        output_names=sys.output_labels(),
+        joint_names=system.joint_names,
+        coordinate_names=system.coordinate_names,
+        actuator_names=list(system.actuated),
+        output_names=system.output_labels(),
         passive_names=[p.name for p, _ in beta],
         passive_index=[int(i) for _, i in beta],
         status=res.status,

@@ -92,6 +92,8 @@ class AbsoluteSystem:
     """
 
     is_euclidean = True
+    #: the transcription evaluates it node by node (no batched evaluation)
+    batched_evaluation = False
 
     def __init__(self, minimal) -> None:
         if minimal.plane != "xy":
@@ -389,6 +391,13 @@ class AbsoluteSystem:
                 i += 1
             H += e.hessian(q, lam2)
         return H
+
+    def output_second_derivatives(self, q, v, w):
+        """``∂(J_y v)/∂q`` (ny, nv) and ``Σ w_i ∇²y_i`` (nv, nv) from the output Hessians
+        (``∇²y_i v`` row by row)."""
+        eye = np.eye(self.ny)
+        dJv = np.array([self.output_hessian(q, eye[i]) @ v for i in range(self.ny)])
+        return dJv.reshape(self.ny, self.nv), self.output_hessian(q, w)
 
     # -------------------------------------------------------------- maps
     def from_minimal(self, qm: np.ndarray) -> np.ndarray:

@@ -13,7 +13,7 @@ from __future__ import annotations
 import logging
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import pinocchio as pin
@@ -40,6 +40,9 @@ class System:
         name: a label; source: the file it came from (for messages).
         urdf: path of the URDF, kept for visualization.
     """
+
+    #: the transcription evaluates all nodes in one call (:meth:`evaluate_nodes`)
+    batched_evaluation: ClassVar[bool] = True
 
     def __init__(
         self,
@@ -127,6 +130,9 @@ class System:
                     field=f"passive.{p.name}.rest",
                     expected="no 'rest' (or 0)",
                 )
+        #: velocity coordinates without inertia (the absolute formulation's joint
+        #: coordinates); none here
+        self.massless_v = np.zeros(0, dtype=int)
         self.passive_v = np.array(
             [self.model.joints[self.model.getJointId(p.name)].idx_v for p in self.passive], dtype=int
         )
@@ -382,6 +388,11 @@ class System:
         """``J̇ v`` for the outputs (acceleration of ``y`` at ``qdd = 0``), shape (ny,)
         [m/s² or rad/s²]."""
         return self.kinematics.velocity_drift(q, v, step)
+
+    def initial_guess(self, nlp: Any, seed: dict[str, float] | None) -> None:
+        """A formulation's own initial guess; ``None``: the quasi-static guess of
+        :func:`ffplanner.transcription.guess.rigid_guess` applies."""
+        return None
 
     def replace(self, **changes: Any) -> System:
         """A copy with some of the constructor's arguments changed (``actuated``,

@@ -225,8 +225,9 @@ def rigid_guess(nlp, seed: dict[str, float] | None = None) -> np.ndarray:
         StaticEquilibriumError: no static equilibrium of an elastic joint at a node.
     """
     system = nlp.system
-    if hasattr(system, "initial_guess"):  # e.g. the absolute-coordinate formulation
-        return system.initial_guess(nlp, seed)
+    own = system.initial_guess(nlp, seed)  # e.g. the absolute-coordinate formulation
+    if own is not None:
+        return own
     from ffplanner.transcription.nlp import check_counts
 
     model = system.model

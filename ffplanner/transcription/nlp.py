@@ -119,7 +119,7 @@ class NLP:
     def __init__(self, problem, options: TranscriptionOptions) -> None:
         self.problem = problem
         self.options = options
-        self.system = sys = problem.system
+        self.system = system = problem.system
         self.horizon = hz = problem.reference.horizon
         self.N = N = hz.nodes
         self.t = hz.times
@@ -128,28 +128,28 @@ class NLP:
         # γ of every interval: constant on uniform grids, adapted where the step changes
         self.gamma_k = options.scheme.gammas(self.hk)
         self.y_des, self.yd_des, self.ydd_des = problem.reference(self.t)
-        if self.y_des.shape[1] != sys.ny:
+        if self.y_des.shape[1] != system.ny:
             raise ConfigError(
-                f"the paths give {self.y_des.shape[1]} output components, the system has {sys.ny}",
+                f"the paths give {self.y_des.shape[1]} output components, the system has {system.ny}",
                 field="paths",
             )
-        nq, nv, m, nu, ny = sys.nq, sys.nv, sys.nlam, sys.nu, sys.ny
+        nq, nv, m, nu, ny = system.nq, system.nv, system.nlam, system.nu, system.ny
         if m == 0:  # with closures, the guess first checks them for redundancy
-            check_counts(sys)
+            check_counts(system)
         self.nq, self.nv, self.m, self.nu, self.ny = nq, nv, m, nu, ny
         self.stabilized = options.stabilized
         self.nggl = ny if self.stabilized else 0  # GGL multipliers ν per node
-        self.euclidean = sys.is_euclidean
-        self.layout = NodeLayout(N, nq, nv, m, nu, self.nggl, self.euclidean, sys.model)
+        self.euclidean = system.is_euclidean
+        self.layout = NodeLayout(N, nq, nv, m, nu, self.nggl, self.euclidean, system.model)
         self.nx, self.nxs = self.layout.nx, self.layout.nxs
         self.n, self.n_store = self.layout.n, self.layout.n_store
         # coordinates without inertia (the joint coordinates of the absolute formulation):
         # their generalized-alpha velocity/acceleration modes are seen by nothing else
-        self.massless = np.asarray(getattr(sys, "massless_v", []), dtype=int)
+        self.massless = np.asarray(system.massless_v, dtype=int)
         # the zero-dynamics advice on the pre/post-actuation, set by the planner
         self.horizon_advice: HorizonAdvice | None = None
         self.cost = Cost(
-            sys,
+            system,
             problem.objectives,
             self.layout,
             self.hk,
@@ -158,10 +158,17 @@ class NLP:
             self.massless,
         )
         self._rows_setup()
-        self.dynamics = DynamicsRows(sys, self.layout, self.rows, self.stabilized)
-        self.servo = ServoRows(sys, self.layout, self.rows, self.y_des, self.yd_des, self.stabilized)
+        self.dynamics = DynamicsRows(system, self.layout, self.rows, self.stabilized)
+        self.servo = ServoRows(system, self.layout, self.rows, self.y_des, self.yd_des, self.stabilized)
         self.scheme_rows = SchemeRows(
-            sys, self.layout, self.rows, options.scheme, self.hk, self.gamma_k, self.rest_v, self.stabilized
+            system,
+            self.layout,
+            self.rows,
+            options.scheme,
+            self.hk,
+            self.gamma_k,
+            self.rest_v,
+            self.stabilized,
         )
         self._jacobian_setup()
         self._hess: dict[str, Pattern] = {}

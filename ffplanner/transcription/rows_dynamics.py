@@ -21,8 +21,8 @@ class DynamicsRows:
         self.rows = rows
         self.stabilized = stabilized
         # the System's batch evaluation: Pinocchio node by node, springs, dampers and
-        # inputs vectorized (other systems, e.g. the absolute formulation, go node by node)
-        self.batch = hasattr(system, "evaluate_nodes")
+        # inputs vectorized (the absolute formulation goes node by node)
+        self.batch = system.batched_evaluation
 
     def pattern(self, P: Pattern, const: dict[str, np.ndarray]) -> None:
         """Add the blocks' Jacobian entries to ``P`` and their constant values to ``const``."""

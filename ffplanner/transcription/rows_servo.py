@@ -55,8 +55,8 @@ class ServoRows:
         J[s["servo_q"]] = data.Jy.ravel()
         if self.stabilized:
             for k in range(self.layout.N):
-                data.dJv[k], data.Hggl[k] = output_second_derivatives(
-                    self.system, z["q"][k], z["v"][k], z["ggl"][k]
+                data.dJv[k], data.Hggl[k] = self.system.output_second_derivatives(
+                    z["q"][k], z["v"][k], z["ggl"][k]
                 )
             J[s["servo_v_v"]] = data.Jy.ravel()
             J[s["servo_v_q"]] = data.dJv.ravel()
@@ -68,15 +68,3 @@ class ServoRows:
         for k in range(self.layout.N):
             out[k] = self.system.output_hessian(z["q"][k], nu[k])
         return out
-
-
-def output_second_derivatives(
-    sys, q: np.ndarray, v: np.ndarray, w: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """``∂(J_y v)/∂q`` (ny, nv) and ``Σ w_i ∇²y_i`` (nv, nv): the system's own one-pass
-    method when it has one, else from its output Hessians (``∇²y_i v`` row by row)."""
-    if hasattr(sys, "output_second_derivatives"):
-        return sys.output_second_derivatives(q, v, w)
-    eye = np.eye(sys.ny)
-    dJv = np.array([sys.output_hessian(q, eye[i]) @ v for i in range(sys.ny)])
-    return dJv.reshape(sys.ny, sys.nv), sys.output_hessian(q, w)
