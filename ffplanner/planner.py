@@ -38,13 +38,12 @@ def _bound_violation(nlp: NLP, x: np.ndarray) -> float:
     """Largest violation of the inequality limits (0 without limits)."""
     from ffplanner.problem.limits import violation
 
-    rows = getattr(nlp, "inequalities", None)
-    return violation(rows, x) if rows is not None else 0.0
+    return violation(nlp.inequalities, x)
 
 
 def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
     """Package an SQP result with residual checks computed from the final iterate."""
-    if getattr(nlp, "inequalities", None) is not None and nlp.n_in:
+    if nlp.n_in:
         from ffplanner.problem.limits import worst_bound
 
         worst = worst_bound(nlp.inequalities, res.x, nlp.t)

@@ -130,7 +130,7 @@ def zero_dynamics(system, q: np.ndarray) -> ZeroDynamics:
     dq, dv, M = system.dynamics_derivatives(np.asarray(q, dtype=float), zero, zero)
     _, Jy = system.output_and_jacobian(q)
     G = system.A
-    if getattr(system, "nlam", 0):
+    if system.nlam:
         # closed loops / DAE: the held outputs and the closures fix Jy δq = 0, B δq = 0;
         # actuator and constraint forces (A u + Bᵀλ) are projected out
         _, Bc = system.closure(q)
@@ -311,7 +311,7 @@ def check_horizon(
                 want,
                 100 * math.exp(-chosen / (want / n_time_constants)),
             )
-    rest = getattr(nlp.problem, "rest", None)
+    rest = nlp.problem.rest
     decaying = len(adv.end.stable) and adv.end.minimum_phase and not len(adv.end.marginal)
     if rest is not None and rest.end and decaying:
         # with the outputs held the internal motion is autonomous and decays: the end rows

@@ -92,7 +92,7 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
     t_start = time.perf_counter()
     x = np.asarray(x0, dtype=float).copy()
     C, lo, up = nlp.C, nlp.lower, nlp.upper
-    Cs = getattr(nlp, "C_store", C)  # C x on the stored iterate (differs when nq != nv)
+    Cs = nlp.C_store  # C x on the stored iterate (differs when nq != nv)
     n_in = C.shape[0]
     y = np.zeros(nlp.n_eq)
     z = np.zeros(n_in)

@@ -176,7 +176,7 @@ class NLP:
         self.data = self.create_data()
         from ffplanner.problem.limits import inequality_rows
 
-        self.inequalities = inequality_rows(self, getattr(problem, "limits", None))
+        self.inequalities = inequality_rows(self, problem.limits)
         self.n_in = self.inequalities.n_in
         self.C = self.inequalities.C
         self.C_store = self.inequalities.store_matrix
@@ -398,7 +398,7 @@ def check_counts(system, objectives=None) -> None:
         outputs=s,
         closures=m,
         coordinates=r,
-        file=getattr(system, "source", None),
+        file=system.source,
         field="outputs",
     )
     if r - m - s < 0:
