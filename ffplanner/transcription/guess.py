@@ -4,7 +4,9 @@ At every node the guess solves ``y(q) = y_d(t_k)`` (and the loop closures ``Φ(q
 together with the statics of the elastic passive joints, ``K (q_p − q_rest) = −g_p(q)``
 (springs against gravity; ``q_p = q_rest`` without gravity), by damped Newton, each
 node starting from the previous one so the inverse-kinematics branch is followed
-continuously from the seed. A start (and end) pose held by the springs against gravity
+continuously from the seed (on open chains whose rows are as many as the unknowns,
+:func:`solve_all_nodes` gets the same solutions with one evaluation of all nodes per
+Newton step after a sweep that follows the branch). A start (and end) pose held by the springs against gravity
 is so found without a hand-computed ``rest``. Velocities and accelerations come from the
 same Jacobian (``J v = ẏ_d``, ``J qdd = ÿ_d − J̇ v``), the pseudo-accelerations from the
 generalized-α recursion and ``u`` from the inverse dynamics.
@@ -39,18 +41,26 @@ def _stacked(
     """Residual ``[y(q) − y_target; Φ(q); statics]`` and its Jacobian (rows, nv).
 
     ``statics`` are the tangent indices of elastic passive coordinates: their rows are
-    ``(g(q) + K (q − q_rest))_p / K_p`` [rad or m], the static deflection error.
+    ``(g(q) + K (q − q_rest))_p / K_p`` [rad or m], the static deflection error. With
+    statics rows, one node evaluation of the system gives the outputs, their Jacobian,
+    ``τ(q, 0, 0)`` and its ``q``-derivative together.
     """
-    y, J = system.output_and_jacobian(q)
+    if statics is not None and len(statics):
+        nv, ny = system.nv, system.ny
+        zero = np.zeros(nv)
+        tau, dq = np.empty(nv), np.empty((nv, nv))
+        y, J = np.empty(ny), np.empty((ny, nv))
+        system.evaluate_node(
+            q, zero, zero, np.zeros(system.nu), tau, dq, np.empty((nv, nv)), np.empty((nv, nv)), y, J
+        )
+    else:
+        y, J = system.output_and_jacobian(q)
     res, jac = [y - y_target], [J]
     if system.nlam:
         phi, B = system.closure(q)
         res.append(phi)
         jac.append(B)
     if statics is not None and len(statics):
-        zero = np.zeros(system.nv)
-        tau = system.inverse_dynamics(q, zero, zero)
-        dq = system.dynamics_derivatives(q, zero, zero)[0]
         k = system.K[statics]
         res.append(tau[statics] / k)
         jac.append(dq[statics] / k[:, None])
@@ -67,10 +77,12 @@ def _solve_ik(
     iters: int = 100,
     tol: float = 1e-13,
     statics: np.ndarray | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Damped Newton on :func:`_stacked` from ``q0`` over the tangent columns ``cols``:
+    the solution, its residual and the Jacobian there (the last evaluation)."""
     q = q0.copy()
+    res, J = _stacked(system, q, y_target, statics)
     for _ in range(iters):
-        res, J = _stacked(system, q, y_target, statics)
         err = -res
         if np.max(np.abs(err)) < tol:
             break
@@ -86,7 +98,8 @@ def _solve_ik(
         if nrm > 0.5:
             step *= 0.5 / nrm
         q = pin.integrate(system.model, q, step)
-    return q, _stacked(system, q, y_target, statics)[0]
+        res, J = _stacked(system, q, y_target, statics)
+    return q, res, J
 
 
 def _closure_of_row(system, row: int) -> str:
@@ -142,12 +155,20 @@ def static_coordinates(system) -> np.ndarray:
 
 
 def singular_output(
-    system, q: np.ndarray, cols: np.ndarray, node: int, time: float, threshold: float
+    system,
+    q: np.ndarray,
+    cols: np.ndarray,
+    node: int,
+    time: float,
+    threshold: float,
+    J: np.ndarray | None = None,
 ) -> SingularOutputError | None:
     """The rank-loss error of ``[J_y; B]`` over the columns ``cols`` at ``q`` when its
-    smallest singular value is below ``threshold`` times the largest, else ``None``."""
-    _, J = _stacked(system, q, np.zeros(system.ny))
-    Jc = J[:, cols]
+    smallest singular value is below ``threshold`` times the largest, else ``None``
+    (``J``: the rows ``[J_y; B]`` at ``q`` when already evaluated)."""
+    if J is None:
+        J = _stacked(system, q, np.zeros(system.ny))[1]
+    Jc = J[: system.ny + system.nlam, cols]
     if Jc.shape[0] > Jc.shape[1] or not Jc.size:
         return None
     U, sv, Vt = np.linalg.svd(Jc, full_matrices=False)
@@ -214,8 +235,12 @@ def _warn_effort_only(system, wq: np.ndarray) -> None:
     )
 
 
-def rigid_guess(nlp, seed: dict[str, float] | None = None) -> np.ndarray:
+def rigid_guess(nlp, seed: dict[str, float] | None = None, node_by_node: bool = False) -> np.ndarray:
     """The quasi-static initial iterate for ``nlp`` (flat, length ``nlp.n_store``).
+
+    ``node_by_node``: solve node after node even where :func:`solve_all_nodes` applies
+    (the same iterate to rounding, several times slower: the reference it is checked
+    against).
 
     Raises:
         CountError: the counts of actuators, outputs and closures are not well-posed
@@ -247,6 +272,30 @@ def rigid_guess(nlp, seed: dict[str, float] | None = None) -> np.ndarray:
         check_closures(system, q)
     check_counts(system, nlp.problem.objectives)
     _warn_effort_only(system, nlp.wq)
+    solved = None if node_by_node else solve_all_nodes(nlp, q)
+    if solved is None:
+        Q, V, QDD = _node_by_node(system, nlp, q, cols, kin_cols, statics)
+    else:
+        Q, V, QDD = _rates(system, nlp, *solved, cols)
+    check_closures(system, Q[0])
+    A = nlp.options.scheme.pseudo_accelerations(QDD)
+    U = np.empty((N, system.nu))
+    lam = np.zeros((N, m))
+    if not m:  # τ of all nodes from one evaluation, u = A⁺ τ
+        return nlp.join(Q, V, QDD, A, lam, _node_forces(system, Q, V, QDD) @ np.linalg.pinv(system.A).T)
+    for k in range(N):  # A u − Bᵀ λ = τ in the least-squares sense
+        tau = system.inverse_dynamics(Q[k], V[k], QDD[k])
+        B = system.closure(Q[k])[1]
+        sol = np.linalg.lstsq(np.hstack([system.A, -B.T]), tau, rcond=None)[0]
+        U[k], lam[k] = sol[: system.nu], sol[system.nu :]
+    return nlp.join(Q, V, QDD, A, lam, U)
+
+
+def _node_by_node(system, nlp, q: np.ndarray, cols, kin_cols, statics):
+    """``(Q, V, QDD)`` node by node: Newton at each node from the previous node's Taylor
+    predictor, so the inverse-kinematics branch is followed from the seed; raises the
+    guess's errors at the first node that fails."""
+    model, N, m = system.model, nlp.N, system.nlam
     Q = np.empty((N, system.nq))
     V = np.zeros((N, system.nv))
     QDD = np.zeros((N, system.nv))
@@ -254,7 +303,8 @@ def rigid_guess(nlp, seed: dict[str, float] | None = None) -> np.ndarray:
     for k in range(N):
         tk = float(nlp.t[k])
         q_start = q
-        q, err = _solve_ik(system, q, nlp.y_des[k], cols, statics=statics)
+        q, res, J = _solve_ik(system, q, nlp.y_des[k], cols, statics=statics)
+        err = -res
         if np.max(np.abs(err)) > 1e-8:
             # rank loss first: a singular output choice is not an unreachable target
             raise (
@@ -262,11 +312,10 @@ def rigid_guess(nlp, seed: dict[str, float] | None = None) -> np.ndarray:
                 or singular_output(system, q_start, kin_cols, k, tk, SINGULAR_FAILED)
                 or _unreachable(system, k, tk, err, statics)
             )
-        singular = singular_output(system, q, kin_cols, k, tk, SINGULAR_SOLVED)
+        singular = singular_output(system, q, kin_cols, k, tk, SINGULAR_SOLVED, J)
         if singular is not None:
             raise singular
         Q[k] = q
-        _, J = _stacked(system, q, nlp.y_des[k], statics)
         Jc = J[:, cols]
         pinv = (
             np.linalg.inv(Jc)
@@ -282,17 +331,136 @@ def rigid_guess(nlp, seed: dict[str, float] | None = None) -> np.ndarray:
         if k + 1 < N:  # predictor for the next node: Newton then needs one or two steps
             dt = nlp.t[k + 1] - nlp.t[k]
             q = pin.integrate(model, q, dt * V[k] + 0.5 * dt * dt * QDD[k])
-    check_closures(system, Q[0])
-    A = nlp.options.scheme.pseudo_accelerations(QDD)
-    U = np.empty((N, system.nu))
-    A_pinv = np.linalg.pinv(system.A)
-    lam = np.zeros((N, m))
-    for k in range(N):
-        tau = system.inverse_dynamics(Q[k], V[k], QDD[k])
-        if m:  # A u − Bᵀ λ = τ in the least-squares sense
-            B = system.closure(Q[k])[1]
-            sol = np.linalg.lstsq(np.hstack([system.A, -B.T]), tau, rcond=None)[0]
-            U[k], lam[k] = sol[: system.nu], sol[system.nu :]
-        else:
-            U[k] = A_pinv @ tau
-    return nlp.join(Q, V, QDD, A, lam, U)
+    return Q, V, QDD
+
+
+# the all-nodes solve: Newton steps per node in the sweep until a step is this small
+# (the stacked polish takes the rest), at most this many; polish steps at most; a
+# correction this large from the extrapolated start (tangent norm) is left to the
+# node-by-node solve, whose predictor is the reference for following the branch
+_SWEEP_STEP = 1e-3
+_SWEEP_STEPS = 5
+_POLISH_STEPS = 8
+_MAX_CORRECTION = 0.25
+
+
+def solve_all_nodes(nlp, q: np.ndarray, tol: float = 1e-13) -> tuple[np.ndarray, np.ndarray] | None:
+    """The solution of :func:`_node_by_node` with the node loop's work moved out of it:
+    a sweep takes each node near its solution by Newton steps from an extrapolation of
+    the previous nodes (following the branch from the seed as that predictor does), then
+    all nodes are polished together to the same tolerance by Newton steps on one
+    evaluation of all nodes each. Returns the configurations and the stacked Jacobians
+    there (N, rows, nv), or ``None`` — then the node-by-node solve runs, which also
+    names any failure — for a model other than the plain one (Lie-group coordinates,
+    loop closures, more unknowns than rows: the solution would then depend on the path
+    of the iterates), a large or capped step, no convergence or a near-singular output.
+
+    Args:
+        q: the start of the first node's Newton solve (the seeded rest configuration).
+    """
+    system = nlp.system
+    N, nv, ny = nlp.N, system.nv, system.ny
+    kin_cols, statics = guess_columns(system), static_coordinates(system)
+    cols = np.union1d(kin_cols, statics).astype(int)
+    if not system.is_euclidean or system.nlam or ny + len(statics) != len(cols) or N < 2:
+        return None
+    t, Yd = nlp.t, nlp.y_des
+    Q = np.empty((N, nv))
+    Q[0], res, _ = _solve_ik(system, q, Yd[0], cols, statics=statics)
+    if np.max(np.abs(res)) > 1e-8:
+        return None
+    try:
+        for k in range(1, N):
+            q0 = q = _extrapolate(t, Q, k)
+            for _ in range(_SWEEP_STEPS):
+                res, J = _stacked(system, q, Yd[k], statics)
+                step = np.linalg.solve(J[:, cols], -res)
+                q = q.copy()
+                q[cols] += step
+                if np.max(np.abs(step)) <= _SWEEP_STEP:
+                    break
+            else:
+                return None
+            if np.linalg.norm(q - q0) > _MAX_CORRECTION:
+                return None
+            Q[k] = q
+        polished = _polish(system, Q, Yd, cols, statics, tol)
+    except np.linalg.LinAlgError:
+        return None
+    if polished is None:
+        return None
+    Jk = polished[:, :ny][:, :, kin_cols]
+    if Jk.size and Jk.shape[1] <= Jk.shape[2]:  # the rank test of singular_output
+        sv = np.linalg.svd(Jk, compute_uv=False)
+        if np.any(sv[:, -1] <= SINGULAR_SOLVED * np.maximum(sv[:, 0], 1.0)):
+            return None
+    return Q, polished
+
+
+def _polish(system, Q: np.ndarray, Yd: np.ndarray, cols, statics, tol: float) -> np.ndarray | None:
+    """Newton steps on every node whose residual is not under ``tol`` (``Q`` updated in
+    place), all nodes evaluated at once; the stacked Jacobians at the solution, or
+    ``None`` when a step is capped or the steps do not converge."""
+    N, nv = Q.shape
+    R, Y = np.empty((N, nv)), np.empty((N, system.ny))
+    DQ, DV, M = np.empty((N, nv, nv)), np.empty((N, nv, nv)), np.empty((N, nv, nv))
+    JY = np.empty((N, system.ny, nv))
+    zero, k_st = np.zeros((N, nv)), system.K[statics]
+    for _ in range(_POLISH_STEPS + 1):
+        system.evaluate_nodes(Q, zero, zero, np.zeros((N, system.nu)), R, DQ, DV, M, Y, JY)
+        res = np.concatenate([Y - Yd, R[:, statics] / k_st], axis=1)
+        J = np.concatenate([JY, DQ[:, statics] / k_st[:, None]], axis=1)
+        todo = np.flatnonzero(np.max(np.abs(res), axis=1) >= tol)
+        if not len(todo):
+            return J
+        step = np.linalg.solve(J[todo][:, :, cols], -res[todo][:, :, None])[:, :, 0]
+        if np.max(np.linalg.norm(step, axis=1)) > 0.5:
+            return None
+        Q[np.ix_(todo, cols)] += step
+    return None
+
+
+def _extrapolate(t: np.ndarray, Q: np.ndarray, k: int) -> np.ndarray:
+    """The start for node ``k``: the polynomial through the last (up to three) solved
+    nodes, evaluated at ``t_k``."""
+    if k == 1:
+        return Q[0].copy()
+    if k == 2:
+        return Q[1] + (Q[1] - Q[0]) * ((t[2] - t[1]) / (t[1] - t[0]))
+    t0, t1, t2, tk = t[k - 3], t[k - 2], t[k - 1], t[k]
+    w0 = (tk - t1) * (tk - t2) / ((t0 - t1) * (t0 - t2))
+    w1 = (tk - t0) * (tk - t2) / ((t1 - t0) * (t1 - t2))
+    w2 = (tk - t0) * (tk - t1) / ((t2 - t0) * (t2 - t1))
+    return w0 * Q[k - 3] + w1 * Q[k - 2] + w2 * Q[k - 1]
+
+
+def _rates(system, nlp, Q: np.ndarray, J: np.ndarray, cols) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(Q, V, QDD)`` from the solved configurations and their Jacobians, as
+    :func:`_node_by_node` computes them node by node (no closures here)."""
+    N, nv, ny = nlp.N, system.nv, system.ny
+    Jc = J[:, :, cols]
+    P = np.empty((N, len(cols), Jc.shape[1]))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sv = np.linalg.svd(Jc, compute_uv=False)
+        good = sv[:, 0] / sv[:, -1] < 1e10 if Jc.shape[1] == Jc.shape[2] else np.zeros(N, bool)
+    P[good] = np.linalg.inv(Jc[good])
+    P[~good] = np.linalg.pinv(Jc[~good])
+    rows = np.zeros((N, Jc.shape[1]))
+    V, QDD = np.zeros((N, nv)), np.zeros((N, nv))
+    rows[:, :ny] = nlp.yd_des
+    V[:, cols] = np.einsum("kij,kj->ki", P, rows)
+    # the statics rows' own drift (d/dt of their Jacobian) is left out: a guess
+    rows[:, :ny] = nlp.ydd_des - np.array([system.frame_velocity_drift(Q[k], V[k]) for k in range(N)])
+    QDD[:, cols] = np.einsum("kij,kj->ki", P, rows)
+    return Q, V, QDD
+
+
+def _node_forces(system, Q: np.ndarray, V: np.ndarray, QDD: np.ndarray) -> np.ndarray:
+    """``τ = M qdd + h + K (q − q_rest) + D v`` at every node (N, nv), one evaluation."""
+    N, nv, ny = Q.shape[0], system.nv, system.ny
+    tau = np.empty((N, nv))
+    mats = [np.empty((N, nv, nv)) for _ in range(3)]
+    system.evaluate_nodes(
+        Q, V, QDD, np.zeros((N, system.nu)), tau, *mats, np.empty((N, ny)), np.empty((N, ny, nv))
+    )
+    return tau
