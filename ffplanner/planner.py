@@ -17,6 +17,7 @@ from ffplanner.run.result import Result
 from ffplanner.run.run_info import RunInfo, SolverRecord, package_versions
 from ffplanner.solvers import sqp
 from ffplanner.solvers.sqp import SQPOptions, Status
+from ffplanner.solvers.threads import single_threaded
 from ffplanner.transcription.guess import rigid_guess
 from ffplanner.transcription.nlp import NLP, TranscriptionOptions, transcribe
 from ffplanner.transcription.warm import WarmStart
@@ -170,6 +171,7 @@ def formulate(problem: Problem, formulation: str = "minimal") -> Problem:
     raise ConfigError(f"got {formulation!r}", field="formulation", expected="minimal or absolute")
 
 
+@single_threaded
 def plan(
     problem: Problem | Task,
     options: TranscriptionOptions | None = None,

@@ -31,7 +31,8 @@ import proxsuite
 import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spl
-from threadpoolctl import ThreadpoolController
+
+from ffplanner.solvers.threads import one_blas_thread
 
 #: the backend names (built by :mod:`ffplanner.solvers.backends`)
 BACKENDS = ("auto", "proxsuite", "kkt", "basis", "nullspace")
@@ -51,8 +52,6 @@ BAND_BYTES = 256 * 2**20
 #: threads (NB = 32 in the reference LAPACK that OpenBLAS builds)
 _BLOCKED = 32
 
-_blas: ThreadpoolController | None = None
-
 
 def band_fits(kl: int, ku: int, size: int) -> bool:
     """Whether a ``size``-square band matrix with half-bands ``kl``, ``ku`` goes to
@@ -65,13 +64,11 @@ def band_threads(kl: int, ku: int) -> AbstractContextManager:
     """A context for LAPACK band LUs and solves: the BLAS on one thread when the band is
     wide enough for the blocked code. OpenBLAS's threads on a shared machine made the
     blocked band LU ten times slower (docs/qp-basis.md), and the band LU's panels are
-    too narrow to gain from a second thread."""
-    global _blas
+    too narrow to gain from a second thread. (The SQP runs on one BLAS thread anyway,
+    :mod:`ffplanner.solvers.threads`; this covers backends called on their own.)"""
     if max(kl, ku) < _BLOCKED:
         return nullcontext()
-    if _blas is None:
-        _blas = ThreadpoolController()
-    return _blas.limit(limits=1, user_api="blas")
+    return one_blas_thread()
 
 
 class QPBackend(Protocol):

@@ -42,6 +42,7 @@ from ffplanner.solvers.sqp_options import (
     Status,
 )
 from ffplanner.solvers.sqp_steps import Accepted, LineSearch, QPBackends, curvature_loop, line_search
+from ffplanner.solvers.threads import single_threaded
 
 _log = logging.getLogger(__name__)
 
@@ -76,6 +77,7 @@ class _Probation:
     kkt: float
 
 
+@single_threaded
 def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None) -> SQPResult:
     """Run the SQP from ``x0``.
 
