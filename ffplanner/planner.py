@@ -52,8 +52,10 @@ def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
             _log.warning("status %s: %s", res.status.value, worst)
     system = nlp.system
     z = nlp.split(res.x)
-    c = nlp.constraints(res.x)
-    y = np.array([system.output(q) for q in z["q"]])
+    # one evaluation (own buffers) gives the residuals and the outputs y(q_k) of all nodes
+    data = nlp.create_data()
+    c = nlp.evaluate(res.x, jacobian=False, data=data)[0]
+    y = data.Y.copy()
     servo = np.abs(y - nlp.y_des)
     residuals = {
         "max_servo_error": float(servo.max()),
