@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from benchmarks.report import NAMES, dof_table, horizon_table, peers_table
+from benchmarks.report import NAMES, dof_table, horizon_table, peers_table, robots_table
 
 HERE = Path(__file__).resolve().parent
 HEAD = HERE / "performance_head.md"
@@ -50,10 +50,11 @@ def targets(rep: dict[str, Any]) -> str:
         add("N = 100: ≤ 6 SQP iterations", f"{ff['iterations']}", ff["iterations"] <= 6)
         add("N = 100: median solve ≤ 40 ms", f"{ff['solve_s'] * 1e3:.1f} ms", ff["solve_s"] <= 0.040)
         if "acados" in ra:
+            ac = ra["acados"]
             add(
-                "N = 100: acados, the best peer: solve / ffplanner (reported)",
-                f"{ra['acados']['solve']:.2f}× (repeated solve {ra['acados']['total']:.2f}×)",
-                None,
+                "N = 100: acados, the best peer: solve / ffplanner ≥ 3",
+                f"{ac['solve']:.2f}× (repeated solve {ac['total']:.2f}×, from scratch {ac['scratch']:.1f}×)",
+                ac["solve"] >= 3,
             )
         if "casadi_sx" in ra:
             sx = ra["casadi_sx"]
@@ -67,6 +68,13 @@ def targets(rep: dict[str, Any]) -> str:
         spread = (max(js) - min(js)) / ff["objective"]
         add(f"N = 100: J of all {len(js)} within 0.5 %", f"spread {spread:.1e} (relative)", spread <= 5e-3)
     g = _at(rep, 1600)
+    if g and "acados" in g["ratios"]:
+        ac = g["ratios"]["acados"]
+        add(
+            "N = 1600: acados solve / ffplanner ≥ 5",
+            f"{ac['solve']:.2f}× (repeated solve {ac['total']:.2f}×, from scratch {ac['scratch']:.1f}×)",
+            ac["solve"] >= 5,
+        )
     if g and "casadi_sx" in g["ratios"]:
         sx = g["ratios"]["casadi_sx"]
         add(
@@ -78,9 +86,9 @@ def targets(rep: dict[str, Any]) -> str:
     if hz:
         e = hz["exponent_per_iteration"]
         add(
-            f"time per iteration ∝ N^p over N = {hz['fit_from']} … {hz['rows'][-1]['nodes']}, p ≤ 1.15",
+            f"time per iteration ∝ N^p over N = {hz['fit_from']} … {hz['rows'][-1]['nodes']}, p ≤ 1.1",
             f"p = {e:.3f}",
-            e <= 1.15,
+            e <= 1.1,
         )
         add("memory linear in N", f"p = {hz['exponent_memory']:.3f}", abs(hz["exponent_memory"] - 1) <= 0.15)
     dof = rep.get("dof")
@@ -91,11 +99,15 @@ def targets(rep: dict[str, Any]) -> str:
             "converged" if last["converged"] else "not converged",
             last["converged"],
         )
-        add(
-            "time per iteration vs DOF (reported)",
-            f"p = {dof['exponent_per_iteration']:.2f} over DOF {dof['rows'][0]['dof']} … {last['dof']}",
-            None,
-        )
+        target = dof.get("exponent_per_iteration_target", float("nan"))
+        if target == target:  # not nan: the target's range was measured
+            n0 = dof["target_from_segments"]
+            add(
+                f"time per iteration ∝ DOF^p over the flexible link n = {n0} … {last['segments']}, p ≤ 1.5",
+                f"p = {target:.2f} (over DOF {dof['rows'][0]['dof']} … {last['dof']}: "
+                f"{dof['exponent_per_iteration']:.2f})",
+                target <= 1.5,
+            )
     return "\n".join(rows)
 
 
@@ -230,6 +242,18 @@ def page(rep: dict[str, Any]) -> str:
             f"### Scaling in the degrees of freedom (flexible link, N = {rep['dof']['nodes']})",
             "",
             dof_table(rep["dof"]),
+        ]
+    if rep.get("robots"):
+        parts += [
+            "### The real-robot cases, default settings (ffplanner)",
+            "",
+            "Each task planned as a user would (the grid refined until the estimated output "
+            "error meets the tolerance, docs/accuracy.md), then its final grid solved again "
+            f"from the cold rigid guess ({rep['config'].get('robot_repeats', '?')} repeats, "
+            "median): the first times are what a user waits for, the last ones the SQP alone "
+            "on the refined non-uniform grid.",
+            "",
+            robots_table(rep["robots"]),
         ]
     parts += [TAIL.read_text().rstrip(), ""]
     return "\n".join(parts)

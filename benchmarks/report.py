@@ -101,11 +101,38 @@ def dof_table(dof: dict[str, Any]) -> str:
             f"{r['per_iteration_s'] * 1e3:.2f} | {_share(r, 'qp_s')} | "
             f"{_share(r, 'eval_s')} | {ms(r['setup_s'])} |"
         )
+    target = dof.get("exponent_per_iteration_target", math.nan)
     out += [
         "",
         f"Flexible link at N = {dof['nodes']}: fitted exponent of the time per "
-        f"iteration in the DOF: {dof['exponent_per_iteration']:.2f}.",
+        f"iteration in the DOF: {dof['exponent_per_iteration']:.2f} over all rows"
+        + (f", {target:.2f} over n ≥ {dof['target_from_segments']}." if math.isfinite(target) else "."),
     ]
+    return "\n".join(out) + "\n"
+
+
+def _estimate(row: dict[str, Any]) -> str:
+    est = row["estimated_output_error"]
+    return ", ".join(f"{k} {v:.1e}" for k, v in est.items()) or "–"
+
+
+def robots_table(robots: list[dict[str, Any]]) -> str:
+    """The real-robot cases: the default plan (levels, wall time) and the final grid's
+    cold solve (median)."""
+    out = [
+        "| task | status | nodes: levels | grid | estimate | plan, wall [s] | of which solves [s] | "
+        "final grid: solve [ms] | iterations | per iteration [ms] |",
+        "|---|---|---|---|---|---:|---:|---:|---:|---:|",
+    ]
+    for r in robots:
+        fg = r["final_grid"]
+        levels = " → ".join(str(lv["nodes"]) for lv in r["levels"]) or str(r["nodes"])
+        flag = "" if fg["converged"] else " (**not converged**)"
+        out.append(
+            f"| {r['name']} | {r['status']} | {levels} (final {r['nodes']}) | {r['grid'] or '–'} | "
+            f"{_estimate(r)} | {r['plan_wall_s']:.1f} | {r['levels_solve_s']:.1f} | "
+            f"{ms(fg['solve_s'])}{flag} | {fg['iterations']} | {fg['per_iteration_s'] * 1e3:.2f} |"
+        )
     return "\n".join(out) + "\n"
 
 
@@ -122,4 +149,6 @@ def markdown(rep: dict[str, Any]) -> str:
         out.append(horizon_table(rep["horizon"]))
     if "dof" in rep:
         out.append(dof_table(rep["dof"]))
+    if rep.get("robots"):
+        out.append(robots_table(rep["robots"]))
     return "\n".join(out)

@@ -1,6 +1,6 @@
 """Run the benchmarks from a checkout and write ``bench.json`` + ``bench.md``.
 
-    python3 -m benchmarks [--out runs/bench] [--sections peers,horizon,dof]
+    python3 -m benchmarks [--out runs/bench] [--sections peers,horizon,dof,robots]
                           [--solvers ffplanner,acados,casadi_sx,ipopt_ffnlp]
                           [--nodes 100,400,1600] [--repeats R] [--smoke] [--quiet]
     python3 -m benchmarks table runs/bench/bench.json      # the tables again
@@ -31,9 +31,11 @@ from benchmarks import peers
 from benchmarks.common import machine, versions
 from benchmarks.compare import compare_serial, group
 from benchmarks.report import markdown
+from benchmarks.robots import CASES as ROBOT_CASES
+from benchmarks.robots import robot_solves
 from benchmarks.scaling import dof_scaling, horizon_scaling, serial_sample
 
-SECTIONS = ("peers", "horizon", "dof")
+SECTIONS = ("peers", "horizon", "dof", "robots")
 
 
 @dataclass(frozen=True)
@@ -50,18 +52,24 @@ class BenchConfig:
     dof_segments: tuple[int, ...] = (2, 4, 8, 16, 32)
     dof_nodes: int = 100
     dof_repeats: int = 5
+    #: the real-robot cases (names in :data:`benchmarks.robots.CASES`) and their repeats
+    robot_cases: tuple[str, ...] = ("kinova_elastic", "chain7_elastic")
+    robot_repeats: int = 3
     explicit_solvers: bool = field(default=False, compare=False)
 
     def __post_init__(self) -> None:
         if len(self.peer_repeats) != len(self.peer_nodes):
             raise ValueError("peer_repeats needs one count per entry of peer_nodes")
-        counts = (*self.peer_repeats, self.horizon_repeats, self.dof_repeats)
+        counts = (*self.peer_repeats, self.horizon_repeats, self.dof_repeats, self.robot_repeats)
         if min(counts, default=1) < 1:
             raise ValueError("every repeat count must be >= 1")
         if min((*self.peer_nodes, *self.horizon_nodes, self.dof_nodes), default=3) < 3:
             raise ValueError("every grid needs >= 3 nodes")
         for s in self.solvers:
             peers.get(s)  # unknown names fail here, before anything runs
+        unknown = set(self.robot_cases) - set(ROBOT_CASES)
+        if unknown:
+            raise ValueError(f"unknown robot cases {sorted(unknown)}; choose from {sorted(ROBOT_CASES)}")
 
     @classmethod
     def smoke(cls) -> BenchConfig:
@@ -76,10 +84,18 @@ class BenchConfig:
             dof_segments=(2, 3),
             dof_nodes=20,
             dof_repeats=1,
+            robot_cases=("double_pendulum_elastic",),
+            robot_repeats=1,
         )
 
     def with_repeats(self, n: int) -> BenchConfig:
-        return replace(self, peer_repeats=(n,) * len(self.peer_nodes), horizon_repeats=n, dof_repeats=n)
+        return replace(
+            self,
+            peer_repeats=(n,) * len(self.peer_nodes),
+            horizon_repeats=n,
+            dof_repeats=n,
+            robot_repeats=n,
+        )
 
 
 def run_benchmarks(
@@ -112,6 +128,9 @@ def run_benchmarks(
         rep["horizon"] = horizon_scaling(cfg.horizon_nodes, cfg.horizon_repeats, cfg.fit_from, progress)
     if "dof" in sections:
         rep["dof"] = dof_scaling(cfg.dof_segments, cfg.dof_nodes, cfg.dof_repeats, progress)
+    if "robots" in sections:
+        cases = tuple((name, ROBOT_CASES[name]) for name in cfg.robot_cases)
+        rep["robots"] = robot_solves(cfg.robot_repeats, progress, cases)
     rep["wall_time_s"] = time.perf_counter() - t0
     rep["machine"]["load_average_end"] = list(os.getloadavg())
     return rep

@@ -16,6 +16,9 @@ from ffplanner.problem.task import load_task
 
 Progress = Callable[[str], None] | None
 
+#: the smallest flexible link of the DOF target's fit (n = 4 … 32 segments)
+TARGET_FROM_SEGMENTS = 4
+
 
 def serial_sample(nodes: int, task_path: Path = SERIAL_TASK) -> Sample:
     """One ffplanner solve of the serial task at ``nodes`` (fresh transcription)."""
@@ -98,8 +101,16 @@ def dof_scaling(
                 f"{run.per_iteration_s * 1e3:.2f} ms/it"
             )
     xs = [r["dof"] for r in rows]
+    # the target's range starts at n = 4: below, fixed per-call costs flatten the curve
+    fit = [r for r in rows if r["segments"] >= TARGET_FROM_SEGMENTS]
     return {
         "rows": rows,
         "nodes": nodes,
         "exponent_per_iteration": fit_exponent(xs, [r["per_iteration_s"] for r in rows]),
+        "target_from_segments": TARGET_FROM_SEGMENTS,
+        "exponent_per_iteration_target": (
+            fit_exponent([r["dof"] for r in fit], [r["per_iteration_s"] for r in fit])
+            if len(fit) >= 2
+            else float("nan")
+        ),
     }

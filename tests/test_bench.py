@@ -146,9 +146,15 @@ def test_smoke_run_writes_json_markdown_and_docs(tmp_path, monkeypatch, capsys):
     """The command line on the scaling sections (ffplanner only), then the docs writer
     on its report: the README is only touched between its markers."""
     out = tmp_path / "bench"
-    assert main(["--smoke", "--quiet", "--sections", "horizon,dof", "--out", str(out)]) == 0
+    assert main(["--smoke", "--quiet", "--sections", "horizon,dof,robots", "--out", str(out)]) == 0
     rep = json.loads((out / "bench.json").read_text())
     assert "peers" not in rep
+    (robot,) = rep["robots"]
+    # the final grid is one of the levels', solved again cold on that grid
+    assert robot["name"] == "double_pendulum_elastic" and robot["levels"]
+    assert robot["nodes"] in [lv["nodes"] for lv in robot["levels"]]
+    assert robot["final_grid"]["converged"] and robot["final_grid"]["iterations"] >= 1
+    assert robot["levels_solve_s"] <= robot["plan_wall_s"]
     assert [row["nodes"] for row in rep["horizon"]["rows"]] == [20, 40]
     assert all(row["peak_memory_mb"] > 0 for row in rep["horizon"]["rows"])
     assert [row["dof"] for row in rep["dof"]["rows"]] == [3, 4]
@@ -159,6 +165,7 @@ def test_smoke_run_writes_json_markdown_and_docs(tmp_path, monkeypatch, capsys):
     assert main(["docs", str(out / "bench.json"), str(doc)]) == 0
     text = doc.read_text()
     assert text.startswith("# Performance") and "p = " in text and "### Scaling in the horizon" in text
+    assert "### The real-robot cases" in text and "double_pendulum_elastic" in text
     assert "memory linear in N" in targets(rep)
     with pytest.raises(SystemExit):
         main(["--sections", "nope", "--out", str(out)])
@@ -190,6 +197,8 @@ def test_config_validates():
     with pytest.raises(ValueError):
         BenchConfig(solvers=("ffplanner", "nope"))
     assert BenchConfig().with_repeats(2).peer_repeats == (2, 2, 2)
+    with pytest.raises(ValueError, match="unknown robot cases"):
+        BenchConfig(robot_cases=("nope",))
 
 
 def test_serial_reference_matches_the_task_file():
