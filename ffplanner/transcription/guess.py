@@ -335,11 +335,15 @@ def _node_by_node(system, nlp, q: np.ndarray, cols, kin_cols, statics):
 
 
 # the all-nodes solve: Newton steps per node in the sweep until a step is this small
-# (the stacked polish takes the rest), at most this many; polish steps at most; a
+# (the stacked polish takes the rest), at most this many, the first with the Jacobian
+# of a node at most this many nodes back (a chord step: only the residual is
+# evaluated; a predictor error is then cut by the Jacobian's change over those nodes,
+# the polish's Newton steps do the rest); polish steps at most; a
 # correction this large from the extrapolated start (tangent norm) is left to the
 # node-by-node solve, whose predictor is the reference for following the branch
 _SWEEP_STEP = 1e-3
 _SWEEP_STEPS = 5
+_CHORD_NODES = 8
 _POLISH_STEPS = 8
 _MAX_CORRECTION = 0.25
 
@@ -370,24 +374,32 @@ def solve_all_nodes(nlp, q: np.ndarray, tol: float = 1e-13) -> tuple[np.ndarray,
     if np.max(np.abs(res)) > 1e-8:
         return None
     try:
+        inv, fresh = None, 0  # the sweep's Jacobian inverse and the node it is from
+        W = _extrapolation_weights(t)
         for k in range(1, N):
-            q0 = q = _extrapolate(t, Q, k)
-            for _ in range(_SWEEP_STEPS):
-                res, J = _stacked(system, q, Yd[k], statics)
-                step = np.linalg.solve(J[:, cols], -res)
+            q0 = q = W[k] @ Q[k - 3 : k] if k > 2 else _extrapolate(t, Q, k)
+            for i in range(_SWEEP_STEPS):
+                if inv is None or i or k - fresh >= _CHORD_NODES:
+                    res, J = _stacked(system, q, Yd[k], statics)
+                    inv, fresh = np.linalg.inv(J[:, cols]), k
+                else:  # a chord step: the Jacobian of a node a few steps back
+                    res = _residual(system, q, Yd[k], statics)
+                step = inv @ -res
                 q = q.copy()
                 q[cols] += step
-                if np.max(np.abs(step)) <= _SWEEP_STEP:
+                if abs(step).max() <= _SWEEP_STEP:
                     break
             else:
                 return None
-            if np.linalg.norm(q - q0) > _MAX_CORRECTION:
+            d = q - q0
+            if d @ d > _MAX_CORRECTION**2:
                 return None
             Q[k] = q
+        swept = Q.copy()
         polished = _polish(system, Q, Yd, cols, statics, tol)
     except np.linalg.LinAlgError:
         return None
-    if polished is None:
+    if polished is None or np.max(np.linalg.norm(Q - swept, axis=1)) > _MAX_CORRECTION:
         return None
     Jk = polished[:, :ny][:, :, kin_cols]
     if Jk.size and Jk.shape[1] <= Jk.shape[2]:  # the rank test of singular_output
@@ -395,6 +407,15 @@ def solve_all_nodes(nlp, q: np.ndarray, tol: float = 1e-13) -> tuple[np.ndarray,
         if np.any(sv[:, -1] <= SINGULAR_SOLVED * np.maximum(sv[:, 0], 1.0)):
             return None
     return Q, polished
+
+
+def _residual(system, q: np.ndarray, y_target: np.ndarray, statics: np.ndarray) -> np.ndarray:
+    """The residual of :func:`_stacked` alone (no derivatives: the sweep's chord steps)."""
+    res = system.output(q) - y_target
+    if not len(statics):
+        return res
+    zero = np.zeros(system.nv)
+    return np.concatenate([res, system.inverse_dynamics(q, zero, zero)[statics] / system.K[statics]])
 
 
 def _polish(system, Q: np.ndarray, Yd: np.ndarray, cols, statics, tol: float) -> np.ndarray | None:
@@ -421,17 +442,23 @@ def _polish(system, Q: np.ndarray, Yd: np.ndarray, cols, statics, tol: float) ->
 
 
 def _extrapolate(t: np.ndarray, Q: np.ndarray, k: int) -> np.ndarray:
-    """The start for node ``k``: the polynomial through the last (up to three) solved
-    nodes, evaluated at ``t_k``."""
+    """The start for node ``k`` of the first three: the first node's configuration, then
+    the line through the first two (later nodes: :func:`_extrapolation_weights`, the
+    parabola through the last three)."""
     if k == 1:
         return Q[0].copy()
-    if k == 2:
-        return Q[1] + (Q[1] - Q[0]) * ((t[2] - t[1]) / (t[1] - t[0]))
-    t0, t1, t2, tk = t[k - 3], t[k - 2], t[k - 1], t[k]
-    w0 = (tk - t1) * (tk - t2) / ((t0 - t1) * (t0 - t2))
-    w1 = (tk - t0) * (tk - t2) / ((t1 - t0) * (t1 - t2))
-    w2 = (tk - t0) * (tk - t1) / ((t2 - t0) * (t2 - t1))
-    return w0 * Q[k - 3] + w1 * Q[k - 2] + w2 * Q[k - 1]
+    return Q[1] + (Q[1] - Q[0]) * ((t[2] - t[1]) / (t[1] - t[0]))
+
+
+def _extrapolation_weights(t: np.ndarray) -> np.ndarray:
+    """The weights of :func:`_extrapolate` on nodes ``k − 3, k − 2, k − 1`` for every
+    ``k ≥ 3`` (rows 0–2 unused), shape (N, 3)."""
+    W = np.zeros((len(t), 3))
+    t0, t1, t2, tk = t[:-3], t[1:-2], t[2:-1], t[3:]
+    W[3:, 0] = (tk - t1) * (tk - t2) / ((t0 - t1) * (t0 - t2))
+    W[3:, 1] = (tk - t0) * (tk - t2) / ((t1 - t0) * (t1 - t2))
+    W[3:, 2] = (tk - t0) * (tk - t1) / ((t2 - t0) * (t2 - t1))
+    return W
 
 
 def _rates(system, nlp, Q: np.ndarray, J: np.ndarray, cols) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
