@@ -281,8 +281,9 @@ def rigid_guess(nlp, seed: dict[str, float] | None = None, node_by_node: bool = 
     A = nlp.options.scheme.pseudo_accelerations(QDD)
     U = np.empty((N, system.nu))
     lam = np.zeros((N, m))
-    if not m:  # τ of all nodes from one evaluation, u = A⁺ τ
-        return nlp.join(Q, V, QDD, A, lam, _node_forces(system, Q, V, QDD) @ np.linalg.pinv(system.A).T)
+    if not m:  # u = A⁺ τ
+        tau = np.array([system.inverse_dynamics(Q[k], V[k], QDD[k]) for k in range(N)])
+        return nlp.join(Q, V, QDD, A, lam, tau @ np.linalg.pinv(system.A).T)
     for k in range(N):  # A u − Bᵀ λ = τ in the least-squares sense
         tau = system.inverse_dynamics(Q[k], V[k], QDD[k])
         B = system.closure(Q[k])[1]
@@ -480,14 +481,3 @@ def _rates(system, nlp, Q: np.ndarray, J: np.ndarray, cols) -> tuple[np.ndarray,
     rows[:, :ny] = nlp.ydd_des - np.array([system.frame_velocity_drift(Q[k], V[k]) for k in range(N)])
     QDD[:, cols] = np.einsum("kij,kj->ki", P, rows)
     return Q, V, QDD
-
-
-def _node_forces(system, Q: np.ndarray, V: np.ndarray, QDD: np.ndarray) -> np.ndarray:
-    """``τ = M qdd + h + K (q − q_rest) + D v`` at every node (N, nv), one evaluation."""
-    N, nv, ny = Q.shape[0], system.nv, system.ny
-    tau = np.empty((N, nv))
-    mats = [np.empty((N, nv, nv)) for _ in range(3)]
-    system.evaluate_nodes(
-        Q, V, QDD, np.zeros((N, system.nu)), tau, *mats, np.empty((N, ny)), np.empty((N, ny, nv))
-    )
-    return tau
