@@ -116,6 +116,8 @@ def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
             soc_trials=res.soc_trials,
             regularized_qps=res.regularized_qps,
             max_regularization=res.max_regularization,
+            damped_steps=res.damped_steps,
+            max_damping=res.max_damping,
             scaled_constraint_violation=(
                 res.scaled_constraint_violation if np.isfinite(res.scaled_constraint_violation) else None
             ),

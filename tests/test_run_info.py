@@ -65,3 +65,22 @@ def test_tables_are_checked_against_the_grid():
 def test_solver_record_reads_back():
     info = RunInfo.from_dict({"solver": {"termination": "acceptable", "soc_steps": 2, "future": 1}})
     assert info.solver == SolverRecord(termination="acceptable", soc_steps=2)
+
+
+def test_the_plan_records_the_damped_strategy_and_reads_it_back(tmp_path):
+    """The SQP's damped Gauss–Newton counts reach the run's record and its folder."""
+    from ffplanner.planner import build, make_result
+    from ffplanner.run.result import Result
+    from ffplanner.solvers import sqp
+    from ffplanner.transcription.guess import rigid_guess
+    from tests.factories import serial_task
+
+    task = serial_task(nodes=20)
+    nlp = build(task.problem, task.transcription)
+    res = sqp.solve(nlp, rigid_guess(nlp, task.problem.seed), task.solver)
+    res.damped_steps, res.max_damping = 3, 0.25  # as a damped solve leaves them
+    result = make_result(nlp, res, 0.0)
+    assert (result.info.solver.damped_steps, result.info.solver.max_damping) == (3, 0.25)
+    result.save(tmp_path / "run")
+    back = Result.load(tmp_path / "run")
+    assert (back.info.solver.damped_steps, back.info.solver.max_damping) == (3, 0.25)

@@ -58,6 +58,8 @@ class SolverRecord:
         regularized_qps: QPs solved with an inertia correction; max_regularization its
             largest ``δ``.
         scaled_constraint_violation: the acceptable test's violation at the last iterate.
+        damped_steps: steps taken by the damped Gauss–Newton strategy; max_damping its
+            largest ``δ`` (in the Hessian's units).
     """
 
     termination: str = "max_iterations"
@@ -71,6 +73,8 @@ class SolverRecord:
     regularized_qps: int = 0
     max_regularization: float = 0.0
     scaled_constraint_violation: float | None = None
+    damped_steps: int = 0
+    max_damping: float = 0.0
 
 
 @dataclass
