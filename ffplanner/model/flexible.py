@@ -46,6 +46,7 @@ import numpy as np
 import pinocchio as pin
 import scipy.linalg as sla
 
+from ffplanner.config import check_number
 from ffplanner.errors import ConfigError
 
 _log = logging.getLogger(__name__)
@@ -99,17 +100,14 @@ class FlexibleLink:
     name: str | None = None
 
     def __post_init__(self) -> None:
-        n = self.segments
-        if isinstance(n, bool) or not isinstance(n, int) or not N_MIN <= n <= N_MAX:
-            raise ConfigError(f"got {n!r}", field="segments", expected=f"an integer in [{N_MIN}, {N_MAX}]")
+        check_number(self.segments, None, "segments", low=N_MIN, high=N_MAX, integer=True)
         for name in ("length", "mass", "stiffness", "cart_mass", "stroke", "motion"):
-            if not _is_number(getattr(self, name)) or not getattr(self, name) > 0:
-                raise ConfigError(f"got {getattr(self, name)!r}", field=name, expected="a number > 0")
+            check_number(getattr(self, name), None, name, low=0.0, low_open=True)
         for name in ("damping", "pre", "post", "hub_inertia"):
-            if not _is_number(getattr(self, name)) or not getattr(self, name) >= 0:
-                raise ConfigError(f"got {getattr(self, name)!r}", field=name, expected="a number >= 0")
+            check_number(getattr(self, name), None, name, low=0.0)
         z = self.damping_ratio
-        if z is not None and (not _is_number(z) or not 0 <= z < 1):
+        if z is not None and check_number(z, None, "damping_ratio", low=0.0, high=1.0) == 1.0:
+            # ζ = 1 is the critical damping of the first mode, not an underdamped beam
             raise ConfigError(f"got {z!r}", field="damping_ratio", expected="a number in [0, 1) or None")
         if self.base not in BASES:
             raise ConfigError(f"got {self.base!r}", field="base", expected=" or ".join(BASES))
@@ -119,8 +117,7 @@ class FlexibleLink:
             raise ConfigError(
                 f"got {self.name!r}", field="name", expected="letters, digits, '_', '.', '-' (at most 64)"
             )
-        if isinstance(self.nodes, bool) or not isinstance(self.nodes, int) or self.nodes < 3:
-            raise ConfigError(f"got {self.nodes!r}", field="nodes", expected="an integer >= 3")
+        check_number(self.nodes, None, "nodes", low=3, integer=True)
 
     @property
     def label(self) -> str:
@@ -169,10 +166,6 @@ class FlexibleLink:
     def joint_damping(self) -> float:
         """``d = β c`` [N m s/rad]."""
         return self.rayleigh_beta * self.joint_stiffness
-
-
-def _is_number(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and np.isfinite(x)
 
 
 def beam_joints(system) -> list[str]:
