@@ -61,3 +61,17 @@ def test_a_model_it_does_not_cover_falls_back_to_the_node_by_node_solve():
     assert solve_all_nodes(nlp, nlp.system.q_rest.copy()) is None
     x = rigid_guess(nlp, seed)
     assert np.abs(x - rigid_guess(nlp, seed, node_by_node=True)).max() == 0.0
+
+
+@pytest.mark.parametrize("robot, nodes", [("serial_cart", 12), ("serial_cart", 60), ("z1_elastic", 30)])
+def test_the_guess_on_a_graded_or_coarse_grid_is_the_node_by_node_guess(robot, nodes):
+    """Whichever way the guess is solved (all nodes together, or node by node where the
+    sweep's steps are too long to trust), it is the node-by-node guess."""
+    task = given_grid_task(ROBOTS / robot / "task.yaml").override(nodes=nodes)
+    t = task.problem.reference.horizon.times
+    graded = t[0] + (t[-1] - t[0]) * np.linspace(0.0, 1.0, nodes) ** 1.5  # steps grow 3x and more
+    problem = task.problem.with_grid(graded)
+    nlp = transcribe(problem, task.transcription)
+    ref = rigid_guess(nlp, problem.seed, node_by_node=True)
+    x = rigid_guess(nlp, problem.seed)
+    assert np.abs(x - ref).max() < 1e-9 * max(1.0, float(np.abs(ref).max()))
