@@ -19,8 +19,10 @@ import yaml
 from _viz_helpers import decode
 
 import ffplanner
+from ffplanner.planner import make_result
 from ffplanner.run.result import Result
 from ffplanner.run.run_info import RunInfo
+from ffplanner.solvers import sqp
 from ffplanner.solvers.sqp import Status
 from ffplanner.transcription.guess import rigid_guess
 from ffplanner.transcription.nlp import transcribe
@@ -36,40 +38,19 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def guess_result(task: ffplanner.Task) -> Result:
-    """The task's initial guess as a Result with the metadata the playback reads."""
+    """The task's initial guess packaged as the planner packages a plan (its run record
+    carries what the playback reads: URDF, package folders, output frames, plane)."""
     nlp = transcribe(task.problem, task.transcription)
-    z = nlp.split(rigid_guess(nlp, task.problem.seed))
-    s = nlp.system
-    y = np.array([s.output(q) for q in z["q"]])
-    info = RunInfo(
-        urdf=s.urdf,
-        package_dirs=list(s.package_dirs),
-        system_file=str(s.source),
-        output_frames={o.name: o.frame for o in s.outputs},
-        plane=s.plane,
-        problem="guess",
-    )
-    return Result(
-        t=nlp.t.copy(),
-        q=z["q"].copy(),
-        v=z["v"].copy(),
-        qdd=z["qdd"].copy(),
-        a=z["a"].copy(),
-        lam=z["lam"].copy(),
-        u=z["u"].copy(),
-        y=y,
-        y_des=nlp.y_des.copy(),
-        joint_names=s.joint_names,
-        coordinate_names=s.coordinate_names,
-        actuator_names=list(s.actuated),
-        output_names=s.output_labels(),
-        passive_names=[p.name for p in s.passive],
-        passive_index=[int(i) for i in s.passive_v],
-        status=Status.CONVERGED,
+    x0 = rigid_guess(nlp, task.problem.seed)
+    guess = sqp.SQPResult(
+        x=x0,
+        y=np.zeros(nlp.n_eq),
+        z=np.zeros(nlp.n_in),
+        status=Status.MAX_ITERATIONS,
         iterations=0,
-        objective=0.0,
-        info=info,
+        history=[],
     )
+    return make_result(nlp, guess, 0.0)
 
 
 def _panda_task(tmp_path: Path, nodes: int = 12) -> ffplanner.Task:
