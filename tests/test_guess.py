@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from factories import given_grid_task
 
-from ffplanner.transcription.guess import rigid_guess, solve_all_nodes
+from ffplanner.transcription.guess import rigid_guess
+from ffplanner.transcription.guess_nodes import solve_all_nodes
 from ffplanner.transcription.nlp import transcribe
 
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"
