@@ -209,3 +209,26 @@ def test_wide_bands_factorize_by_lapack_on_one_blas_thread(tmp_path):
         from threadpoolctl import threadpool_info
 
         assert all(i["num_threads"] == 1 for i in threadpool_info() if i["user_api"] == "blas")
+
+
+def test_a_pattern_on_which_no_basis_holds_goes_to_the_kkt_lu_at_once(serial_qp):
+    """After three failed picks the pattern is refused: a later backend object for the
+    same Jacobian pattern (the SQP's other Hessian model, a re-solve) neither picks nor
+    tries a basis, and still solves the QP exactly."""
+    from ffplanner.solvers.basis_cache import BasisCache
+
+    nlp, H, g, A, b = serial_qp
+    cache = BasisCache()
+    failing = BasisQP(nlp.var_node, nlp.row_node, cache=cache, residual_tol=-1.0)  # no basis passes
+    for _ in range(4):
+        failing.solve(H, g, A, b)
+    assert failing.basis_solves == 0 and not failing.usable
+    key = cache.key(nlp.var_node, nlp.row_node, A)
+    assert cache.refused(key) and cache.get(key) is None
+    later = BasisQP(nlp.var_node, nlp.row_node, cache=cache)
+    sol = later.solve(H, g, A, b)
+    assert later.kkt_solves == 1 and later.basis_solves == 0 and later.free is None
+    assert _kkt_residual(H, g, A, b, sol.d, sol.y) < 1e-9 * max(1.0, np.abs(b).max())
+    fresh = BasisQP(nlp.var_node, nlp.row_node, cache=BasisCache())  # another cache: basis again
+    fresh.solve(H, g, A, b)
+    assert fresh.basis_solves == 1

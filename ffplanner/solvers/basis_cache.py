@@ -38,11 +38,18 @@ class BasisCache:
     the scatter maps, a few times the cost of a later QP); re-solves of the same task, its
     warm starts and parameter studies have the same pattern. A cached pick is checked
     by the residuals of the solve like any other, and replaced when it fails there.
+
+    A pattern on which no basis held (:meth:`refuse`) is remembered too: the SQP builds
+    one QP backend per Hessian pattern, and the Gauss–Newton and exact models share the
+    Jacobian, so the second one would otherwise try and fail the same picks again (on a
+    stiff chain, where ``A_B`` is too ill-conditioned, each failed try costs a null-space
+    pick and a discarded solve). A refusal only sends those QPs to the KKT LU.
     """
 
     def __init__(self, size: int = 32) -> None:
         self.size = size
         self._picks: OrderedDict[bytes, Basis] = OrderedDict()
+        self._refused: OrderedDict[bytes, None] = OrderedDict()
         self._lock = threading.Lock()
         self.hits = 0
 
@@ -74,9 +81,23 @@ class BasisCache:
         with self._lock:
             self._picks.pop(key, None)
 
+    def refuse(self, key: bytes) -> None:
+        """Remember that no basis holds for this pattern (its QPs go to the KKT LU)."""
+        with self._lock:
+            self._picks.pop(key, None)
+            self._refused[key] = None
+            self._refused.move_to_end(key)
+            while len(self._refused) > self.size:
+                self._refused.popitem(last=False)
+
+    def refused(self, key: bytes) -> bool:
+        with self._lock:
+            return key in self._refused
+
     def clear(self) -> None:
         with self._lock:
             self._picks.clear()
+            self._refused.clear()
             self.hits = 0
 
 

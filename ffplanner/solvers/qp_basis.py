@@ -140,10 +140,12 @@ class BasisQP:
             if self.cache is not None:
                 self._key = self.cache.key(self.var_node, self.row_node, A)
                 cached = self.cache.get(self._key)
-            if cached is not None:
+                # no basis held for this pattern before: straight to the KKT LU
+                self.usable = not self.cache.refused(self._key)
+            if self.usable and cached is not None:
                 self._use(A, cached)
                 self.cached_pick = True
-            else:
+            elif self.usable:
                 free = self._free_by_lu(A)
                 if free is not None:
                     self._build_basis(A, free)
@@ -159,12 +161,15 @@ class BasisQP:
                 self.cache.discard(self._key)
         sol = self.kkt.solve(H, g, A, b)
         self.kkt_solves += 1
+        if self.usable and self._bad_picks >= 3:
+            # no basis holds: this pattern stays with the KKT LU (in later solves too)
+            self.usable = False
+            if self.cache is not None and self._key is not None:
+                self.cache.refuse(self._key)
         if self.usable and sol.status == "solved":
             free = self._free_by_null_space(A)
             if free is not None:
                 self._build_basis(A, free)
-            if self._bad_picks >= 3:  # no basis holds: this problem stays with the KKT LU
-                self.usable = False
         sol.time_s = time.perf_counter() - t0
         return sol
 
