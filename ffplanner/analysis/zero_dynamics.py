@@ -327,11 +327,12 @@ def check_horizon(
             hz.post,
             100 * math.exp(-hz.post / (adv.post / n_time_constants)) if adv.post > 0 else 0.0,
         )
-    _log.info(
-        "zero dynamics: start %s, end %s 1/s; suggested pre %.3g s, post %.3g s",
-        np.array2string(adv.start.eigenvalues, precision=3),
-        np.array2string(adv.end.eigenvalues, precision=3),
-        adv.pre,
-        adv.post,
-    )
+    if _log.isEnabledFor(logging.INFO):  # formatting the eigenvalues costs more than the check
+        _log.info(
+            "zero dynamics: start %s, end %s 1/s; suggested pre %.3g s, post %.3g s",
+            np.array2string(adv.start.eigenvalues, precision=3),
+            np.array2string(adv.end.eigenvalues, precision=3),
+            adv.pre,
+            adv.post,
+        )
     return adv
