@@ -141,6 +141,32 @@ def test_damped_gauss_newton_waits_for_the_default_strategies():
     assert all(sw[1] != "gauss-newton-damped" for sw in on.switches)
 
 
+class FlatExact(Toy):
+    """A Toy whose exact Hessian is flat (``1e-9 I``): its steps are huge, and the line
+    search cuts them to a few thousandths, which it accepts."""
+
+    def lagrangian_hessian(self, x, y, model=None):
+        if model == "exact":
+            self.exact_calls += 1
+            return sp.csc_matrix(1e-9 * np.eye(self.n))
+        return super().lagrangian_hessian(x, y, model)
+
+
+def test_an_accepted_but_losing_exact_step_does_not_hold_back_the_damped_one():
+    """Gauss-Newton crawls on the circle and the exact Hessian's step, though accepted,
+    lowers the merit less than Gauss-Newton's: the exact Hessian offers no way out, so the
+    damped strategy is tried at the same stall and converges (before, the accepted exact
+    step counted as an alternative and the SQP crawled to the iteration cap)."""
+    t = FlatExact(
+        *[getattr(circle(1e-3), a) for a in ("f_", "g_", "hf_", "c_", "jac_", "hc_")], 2, 1, gn_reg=1e-3
+    )
+    r = sqp.solve(t, np.array([0.0, -1.0]), sqp.SQPOptions(max_iterations=50))
+    assert r.converged and r.termination == "tolerance", (r.status, r.iterations)
+    assert r.switches[0] == (sqp.SQPOptions().switch_after, "gauss-newton-damped")
+    assert r.hessian_switch_iteration is None and r.damped_steps > 0
+    assert np.allclose(r.x, SOLUTION, atol=1e-6)
+
+
 class Fickle(Toy):
     """A Toy whose exact Hessian is right for its first two evaluations (the strategy
     trial) and useless afterwards (flat: every step is huge)."""

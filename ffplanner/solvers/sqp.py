@@ -407,21 +407,38 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
                 if st.sol.status == "solved":
                     search(st)
                     steps.append(st)
-            exhausted = (
-                strategy != "gauss-newton"
-                or "exact" not in available
-                or all(st.accepted is None for st in steps)
+            # a trial step offers a way out of the stall if it lowers the merit more than
+            # the stalled strategy's own step, or is cut back less; one the line search
+            # accepts but cuts shorter, lowering the merit less, does not (an exact step
+            # cut to 1e-5 next to a Gauss-Newton step cut to 1e-3, docs/solver.md)
+            helped = any(
+                st is not main
+                and st.accepted is not None
+                and (
+                    st.merit < main.merit
+                    or (main.accepted is not None and st.accepted.alpha >= main.accepted.alpha)
+                )
+                for st in steps
             )
+            exhausted = strategy != "gauss-newton" or "exact" not in available or not helped
             if damp_ok and exhausted:
                 # the default strategies stall (the exact Hessian was kept and stalls in
-                # turn, or failed its probation) or none of their steps is accepted: the
-                # damped Gauss-Newton step, the last resort (on probation when taken
-                # from Gauss-Newton, as the exact Hessian)
+                # turn, or failed its probation) or none of their steps beats the stalled
+                # one: the damped Gauss-Newton step, the last resort (on probation when
+                # taken from Gauss-Newton, as the exact Hessian)
                 tried.append(DAMPED)
                 st = damped()
                 out.strategy_trials += 1
                 if st.sol.status == "solved":
                     steps.append(st)
+            for st in steps:
+                _log.debug(
+                    "trial at iteration %d: %s step %s, merit %.10e",
+                    it,
+                    st.strategy,
+                    "rejected" if st.accepted is None else f"{st.accepted.alpha:.3g}",
+                    st.merit,
+                )
             best = min(steps, key=lambda st: st.merit)
             if best is not main and best.accepted is not None and strategy == "gauss-newton":
                 probe = _Probation(saved, strategy, tuple(tried), it, kkt)
