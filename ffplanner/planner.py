@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 
 from ffplanner.analysis.accuracy import AccuracyOptions, Level, estimate, oscillations, report
-from ffplanner.analysis.refine import MIN_SPLIT, grid_from_steps, refined_grid
+from ffplanner.analysis.refine import MIN_SPLIT, fitted_rates, grid_from_steps, refined_grid
 from ffplanner.errors import ConfigError
 from ffplanner.model.absolute import AbsoluteSystem
 from ffplanner.problem.task import Problem, Task
@@ -226,6 +226,9 @@ def plan(
         if accuracy.refine and warm.same_span(problem.reference.horizon.times):
             problem = problem.with_grid(warm.t)
     advice = None
+    # the last level whose plan was an artefact (stalled, or oscillating): with the next,
+    # the observed rate of the contributions (refine.fitted_rates; docs/accuracy.md)
+    previous: tuple[np.ndarray, object] | None = None
     while True:
         if level_callback is not None:
             hz = problem.reference.horizon
@@ -266,19 +269,15 @@ def plan(
                     cause,
                     len(new_t),
                 )
+                # where the stalled iterate's contributions are far above the finer plan's,
+                # a step grown back costs more than second order (refine.fitted_rates)
+                previous = (result.t, _estimate(model_system, result, accuracy))
                 problem = problem.with_grid(new_t)
                 warm = None
                 continue
             result.info.refinement_levels = [vars(lv) for lv in levels]
             return result
-        est = estimate(
-            model_system,
-            result.t,
-            result.q[:, : model_system.nq],
-            result.v[:, : model_system.nv],
-            result.u,
-            accuracy.zigzag_limit,
-        )
+        est = _estimate(model_system, result, accuracy)
         err = max(est.estimated_output_error.values(), default=0.0)
         levels.append(
             Level(nlp.N, result.iterations, result.status.value, err, result.timings["solve_time_s"])
@@ -286,11 +285,12 @@ def plan(
         elapsed = time.perf_counter() - t_start
         reason: str | None = None
         if not accuracy.refine:
-            reason = _given_grid_note(est, err)
+            reason = _given_grid_note(est, err, accuracy.zigzag_limit)
         elif err > accuracy.tolerance or est.oscillations:
             new_t = _next_grid(result.t, result.u, est, err, accuracy)
             why = _cap(accuracy, len(levels), len(new_t), elapsed)
             if why is None:
+                previous = (result.t, est) if est.oscillations else None
                 problem = problem.with_grid(new_t)
                 # an oscillating plan is an artefact: no start for the finer grid
                 warm = None if est.oscillations else WarmStart.from_iterate(nlp, x)
@@ -312,6 +312,7 @@ def plan(
                 model_system,
                 levels,
                 nodes_initial,
+                previous,
             )
         result.accuracy = report(
             est, result.t, accuracy.tolerance, nodes_initial, levels, reason, accuracy.zigzag_limit
@@ -320,6 +321,13 @@ def plan(
         if reason:
             _log.warning("%s", reason)
         return result
+
+
+def _estimate(system, result: Result, acc: AccuracyOptions):
+    """The accuracy estimate of a plan (on the minimal tree's coordinates)."""
+    return estimate(
+        system, result.t, result.q[:, : system.nq], result.v[:, : system.nv], result.u, acc.zigzag_limit
+    )
 
 
 def _solve_level(problem: Problem, options, solver, callback, warm: WarmStart | None, advice):
@@ -368,11 +376,18 @@ def _optimized(
     system,
     levels: list[Level],
     nodes_initial: int,
+    previous=None,
 ):
     """A refined plan that meets the tolerance with margin: the grid with the fewest nodes
     predicted to meet it (steps may grow too, by up to 4x, then, if that plan misses, by
     up to 2x; never below the task's node count), solved warm and kept only if it meets
-    the tolerance without oscillation."""
+    the tolerance without oscillation. After a level whose plan was an artefact
+    (``previous``), a grown step costs the rate observed since (refine.fitted_rates)."""
+    rates = None
+    if previous is not None:
+        rates = fitted_rates(
+            previous[0], previous[1].contributions, result.t, est.contributions, est.output_slices
+        )
     for low in (MIN_SPLIT, 2 * MIN_SPLIT):
         t = refined_grid(
             result.t,
@@ -381,6 +396,7 @@ def _optimized(
             acc.tolerance,
             uniform=acc.refinement == "uniform",
             coarsen=low,
+            rates=rates,
         )
         if (
             len(t) > (1 - _OPTIMIZE_GAIN) * len(result.t)
@@ -401,9 +417,7 @@ def _optimized(
         )
         err2, est2 = float("nan"), None
         if cand.converged:
-            est2 = estimate(
-                system, cand.t, cand.q[:, : system.nq], cand.v[:, : system.nv], cand.u, acc.zigzag_limit
-            )
+            est2 = _estimate(system, cand, acc)
             err2 = max(est2.estimated_output_error.values(), default=0.0)
         levels.append(Level(nlp2.N, cand.iterations, cand.status.value, err2, cand.timings["solve_time_s"]))
         if est2 is not None and err2 <= acc.tolerance and not est2.oscillations:
@@ -469,22 +483,17 @@ def _unresolved_reason(est, err, acc, why, system, advice, rest=None) -> str:
                 "(nearly singular on a decaying zero dynamics), else 'rest.start'"
             )
     for o in est.oscillations:
-        parts.append(
-            f"control '{o.actuator}' oscillates from node to node (zig-zag "
-            f"{o.ratio:.2f} > {acc.zigzag_limit:.2f}, worst at node {o.node}, "
-            f"t = {o.t:.4f} s)"
-        )
+        parts.append(f"control '{o.actuator}' oscillates from node to node ({o.describe(acc.zigzag_limit)})")
     return "; ".join(parts) + _fast_mode_step(advice)
 
 
-def _given_grid_note(est, err: float) -> str | None:
+def _given_grid_note(est, err: float, limit: float) -> str | None:
     """With the grid fixed by the user (tolerance 0) oscillation is reported, loudly,
     with its figures, but the status stays the SQP's."""
     if not est.oscillations:
         return None
     return "; ".join(
         f"control '{o.actuator}' oscillates from node to node on the given grid "
-        f"(zig-zag {o.ratio:.2f}, worst at node {o.node}, t = {o.t:.4f} s); the "
-        f"estimated output error is {err:.3g}: refine the grid (--tol)"
+        f"({o.describe(limit)}); the estimated output error is {err:.3g}: refine the grid (--tol)"
         for o in est.oscillations
     )

@@ -28,3 +28,27 @@ def test_default_plan_of_an_elastic_chain(tmp_path, chain):
     assert len(result.t) > chain.nodes  # the task's grid does not resolve the chain
     assert np.all(midpoint_zigzag(result.u) <= 0.15)
     assert_pd_bars(result, task, ["tip"])
+
+
+@pytest.mark.slow
+def test_non_uniform_refinement_needs_fewer_nodes_than_uniform(tmp_path):
+    """The acceptance bar on the class, for the same tolerance: 7 links, c = 10, d = 0.02
+    (docs/accuracy.md: 365 nodes non-uniform, 1773 uniform). Both capped at 800 nodes:
+    the non-uniform plan meets the tolerance smooth within them, the uniform one does
+    not (it ends ``unresolved`` at the cap, or needs more nodes)."""
+    from dataclasses import replace
+
+    chain = Chain(links=7, stiffness=10.0, damping=0.02, line=0.15)
+    task = ffplanner.load_task(write_chain(tmp_path, chain))
+    plans = {}
+    for mode in ("non-uniform", "uniform"):
+        capped = replace(task, accuracy=replace(task.accuracy, max_nodes=800, refinement=mode))
+        plans[mode] = ffplanner.plan(capped)
+    fine, even = plans["non-uniform"], plans["uniform"]
+    assert fine.status is ffplanner.Status.CONVERGED, fine.accuracy
+    assert fine.accuracy.grid == "non-uniform" and np.all(midpoint_zigzag(fine.u) <= 0.15)
+    if even.status is ffplanner.Status.CONVERGED:
+        assert len(even.t) > len(fine.t), (len(even.t), len(fine.t))
+    else:  # the cap stopped it above the tolerance
+        assert even.status is ffplanner.Status.UNRESOLVED, even.status
+        assert max(even.accuracy.estimated_output_error.values()) > even.accuracy.tolerance

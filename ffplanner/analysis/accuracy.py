@@ -35,7 +35,7 @@ from ffplanner.analysis.linearization import (
     product_growth,
 )
 from ffplanner.analysis.lqr import default_weights, tvlqr
-from ffplanner.analysis.refine import zigzag
+from ffplanner.analysis.refine import burst, zigzag
 from ffplanner.errors import ConfigError
 from ffplanner.model.dynamics import constrained_dynamics, forward_dynamics
 from ffplanner.model.system import System
@@ -44,6 +44,11 @@ from ffplanner.model.system import System
 # fraction of the defect (the integration error must not pollute the estimate)
 _SUBSTEP_RTOL = 1e-2
 _MAX_SUBSTEPS = 256
+# a control whose largest node-to-node zig-zag exceeds this multiple of the 95th
+# percentile of its |u| oscillates too, however few nodes it spans: the spurious
+# converged plans of the lightly damped chains (docs/accuracy.md, "Bursts") reach 17 to
+# 300, the plans that meet the tolerance at most 8
+BURST_LIMIT = 12.0
 REFINEMENTS = ("non-uniform", "uniform")
 
 
@@ -110,6 +115,16 @@ class Oscillation:
     ratio: float  # 95th percentile of |u_k − ū_k| / max|u|
     node: int  # where |u_k − ū_k| is largest
     t: float  # [s]
+    burst: float = 0.0  # max |u_k − ū_k| / 95th percentile of |u| (refine.burst)
+
+    def describe(self, limit: float) -> str:
+        """The figures: the zig-zag ratio against ``limit``, or the burst, and where."""
+        what = (
+            f"zig-zag {self.ratio:.2f} > {limit:.2f}"
+            if self.ratio > limit
+            else f"a burst of {self.burst:.3g} times the 95th percentile of |u| > {BURST_LIMIT:g}"
+        )
+        return f"{what}, worst at node {self.node}, t = {self.t:.4f} s"
 
 
 @dataclass
@@ -246,15 +261,17 @@ def defects(system: System, t: np.ndarray, q: np.ndarray, v: np.ndarray, u: np.n
 def oscillations(
     t: np.ndarray, u: np.ndarray, names: list[str], limit: float
 ) -> tuple[dict[str, float], list[Oscillation]]:
-    """Zig-zag ratio of every control, and those above ``limit``."""
+    """Zig-zag ratio of every control, and those above ``limit`` or with a burst (the
+    largest zig-zag above BURST_LIMIT times the 95th percentile of ``|u|``)."""
     if len(t) < 3 or u.shape[1] == 0:
         return {n: 0.0 for n in names}, []
     dev, ratio = zigzag(t, u)
+    bursts = burst(dev, u)
     out = []
     for i, name in enumerate(names):
-        if ratio[i] > limit and np.abs(u[:, i]).max() > 0:
+        if (ratio[i] > limit or bursts[i] > BURST_LIMIT) and np.abs(u[:, i]).max() > 0:
             k = int(np.argmax(dev[:, i])) + 1
-            out.append(Oscillation(name, float(ratio[i]), k, float(t[k])))
+            out.append(Oscillation(name, float(ratio[i]), k, float(t[k]), float(bursts[i])))
     return {n: float(r) for n, r in zip(names, ratio, strict=True)}, out
 
 

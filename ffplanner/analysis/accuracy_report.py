@@ -92,7 +92,8 @@ class AccuracyReport:
         for o in self.oscillations:
             out.append(
                 f"accuracy: control '{o['actuator']}' oscillates from node to node: "
-                f"zig-zag {o['ratio']:.2f} of max |u| (limit {self.zigzag_limit:.2f}), worst at node "
+                f"zig-zag {o['ratio']:.2f} of max |u| (limit {self.zigzag_limit:.2f}), largest "
+                f"{o.get('burst', 0.0):.3g} times the 95th percentile of |u|, worst at node "
                 f"{o['node']}, t = {o['t']:.4f} s"
             )
         if self.reason:

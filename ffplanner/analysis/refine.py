@@ -17,6 +17,8 @@ most 20 %, so the generalized-α formulae with their own ``h_k`` stay second ord
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pinocchio as pin
 
@@ -30,13 +32,84 @@ MAX_SPLIT = 4
 MAX_STEP_RATIO = 1.2
 # refine for this fraction of the tolerance, so the next level lands below it
 SAFETY = 0.8
+# the assumed order of the per-interval contributions (second-order scheme), and the
+# largest observed one a fitted error model uses (docs/accuracy.md, "Fitted rates")
+ORDER = 2.0
+MAX_ORDER = 8.0
+# the fitted rates are measured on bins of this many fine intervals, where the mean
+# steps of the two levels differ by at least this factor
+RATE_BIN = 8
+RATE_MIN_STEP_RATIO = 1.3
+# a rate is fitted only where it is clearly above the assumed order
+RATE_CLEAR = 2 * ORDER
+# the smallest scale of a burst, relative to the largest control's, and the nodes at
+# either end that a burst is not looked for in (see burst)
+BURST_FLOOR = 1e-2
+BURST_EDGE = 16
 
 
-def predicted_error(contributions: np.ndarray, slices: list[slice], m: np.ndarray) -> float:
+def predicted_error(
+    contributions: np.ndarray, slices: list[slice], m: np.ndarray, rates: np.ndarray | None = None
+) -> float:
     """The largest output error at the targets when interval ``k`` is split into ``m_k``
-    parts: each signed contribution scales by ``1/m_k²`` (second order), and they add."""
-    E = np.tensordot(1.0 / np.asarray(m, dtype=float) ** 2, contributions, axes=(0, 0))
+    parts: each signed contribution scales by ``1/m_k²`` (second order), and they add.
+    With fitted ``rates`` (:func:`fitted_rates`), a step that grows (``m_k < 1``) scales
+    its contribution by ``m_k^(−p_k)`` instead: the observed rate, never below second
+    order."""
+    m = np.asarray(m, dtype=float)
+    p = np.full(len(m), ORDER) if rates is None else np.where(m < 1.0, rates, ORDER)
+    E = np.tensordot(m ** (-p), contributions, axes=(0, 0))
     return max(float(np.linalg.norm(E[:, sl], axis=1).max()) for sl in slices)
+
+
+def interval_sizes(contributions: np.ndarray, slices: list[slice]) -> np.ndarray:
+    """Per interval, the largest magnitude of its contribution over the targets and
+    outputs (N-1,) [output unit]."""
+    if not contributions.size:
+        return np.zeros(contributions.shape[0])
+    return np.max([np.linalg.norm(contributions[:, :, sl], axis=2).max(axis=1) for sl in slices], axis=0)
+
+
+def fitted_rates(
+    t_coarse: np.ndarray,
+    contrib_coarse: np.ndarray,
+    t_fine: np.ndarray,
+    contrib_fine: np.ndarray,
+    slices: list[slice],
+) -> np.ndarray:
+    """The observed convergence rate of the contributions, per interval of the fine grid
+    (N_fine-1,), from the contributions of two levels (as in :func:`refined_grid`): on
+    bins of RATE_BIN fine intervals, ``p = ln(S_c / S_f) / ln(h̄_c / h̄_f)``
+    with ``S`` the summed contribution sizes (:func:`interval_sizes`) per unit time and
+    ``h̄`` the mean steps of the two levels there, at most MAX_ORDER. Where the steps
+    barely differ, or the rate is below RATE_CLEAR, the assumed ORDER. Far from the
+    asymptote (a fast zero-dynamics mode the coarse steps do not resolve, a coarse
+    iterate that is an artefact) the rate is much higher than second order, and a
+    coarser step there costs much more than ``1/m²`` predicts."""
+    hf, hc = np.diff(t_fine), np.diff(t_coarse)
+    c_coarse, c_fine = interval_sizes(contrib_coarse, slices), interval_sizes(contrib_fine, slices)
+    n = len(hf)
+    p = np.full(n, ORDER)
+    for a in range(0, n, RATE_BIN):
+        b = min(a + RATE_BIN, n)
+        t0, t1 = t_fine[a], t_fine[b]
+        # the coarse intervals overlapping the bin, weighted by their overlap
+        ov = np.clip(np.minimum(t_coarse[1:], t1) - np.maximum(t_coarse[:-1], t0), 0.0, None)
+        if ov.sum() <= 0:
+            continue
+        hc_bar = float((ov * hc).sum() / ov.sum())
+        hf_bar = float(hf[a:b].mean())
+        ratio = hc_bar / hf_bar
+        sc = float((ov / hc * c_coarse).sum()) / (t1 - t0)
+        sf = float(c_fine[a:b].sum()) / (t1 - t0)
+        if ratio < RATE_MIN_STEP_RATIO or sf <= 0 or sc <= sf:
+            continue
+        rate = np.log(sc / sf) / np.log(ratio)
+        # between ORDER and RATE_CLEAR the comparison of two levels whose nodes moved
+        # is within its noise: the assumed order
+        if rate >= RATE_CLEAR:
+            p[a:b] = min(rate, MAX_ORDER)
+    return p
 
 
 def refined_grid(
@@ -46,6 +119,7 @@ def refined_grid(
     tolerance: float,
     uniform: bool = False,
     coarsen: float | None = None,
+    rates: np.ndarray | None = None,
 ) -> np.ndarray:
     """Node times [s] of the refined grid.
 
@@ -66,37 +140,50 @@ def refined_grid(
         coarsen: steps may also grow, by up to ``1/coarsen`` (e.g. ``MIN_SPLIT``): the
             grid that meets the tolerance with the fewest nodes, from a plan that
             already meets it.
+        rates: the observed rate per interval (:func:`fitted_rates`) for the
+            prediction of a growing step; the family then also has the optimum for
+            those rates (``m_k = (μ p_k c_k)^(1/(p_k+1))``, a Lagrange multiplier μ).
     """
     h = np.diff(t)
     n_int = len(h)
-    c = (
-        np.max([np.linalg.norm(contributions[:, :, sl], axis=2).max(axis=1) for sl in slices], axis=0)
-        if contributions.size
-        else np.zeros(n_int)
-    )
-    shape = np.cbrt(c / c.mean()) if c.size and c.mean() > 0 else np.ones(n_int)
+    c = interval_sizes(contributions, slices)
     target = SAFETY * tolerance
     low = coarsen if coarsen is not None else 1.0
-    best: tuple[tuple[bool, float], np.ndarray] | None = None
-    for alpha in (0.0,) if uniform else (0.0, 0.25, 0.5, 0.75, 1.0):
-        w = (1 - alpha) + alpha * shape
+    # each member: a split m(s), increasing in s, and a bracket of s
+    members: list[tuple[Callable[[float], np.ndarray], float, float]] = []
+    shapes = [np.ones(n_int)]
+    if not uniform and c.size and c.mean() > 0:
+        cube = np.cbrt(c / c.mean())
+        shapes += [0.75 + 0.25 * cube, 0.5 + 0.5 * cube, 0.25 + 0.75 * cube, cube]
+    for w in shapes:
 
-        def split(lam, w=w):
+        def linear(lam: float, w: np.ndarray = w) -> np.ndarray:
             return np.clip(lam * w, low, MAX_SPLIT)
 
-        lo, hi = 0.0, MAX_SPLIT / max(float(w.min()), 1e-3)
-        if predicted_error(contributions, slices, split(hi)) > target:
+        members.append((linear, 0.0, MAX_SPLIT / max(float(w.min()), 1e-3)))
+    if rates is not None and not uniform and c.size and c.mean() > 0:
+        # the optimum for the observed rates: m_k = (μ p_k c_k)^(1/(p_k+1)), in log μ
+        log_pc = np.log(rates * np.maximum(c / c.mean(), 1e-12))
+        p1 = rates + 1.0
+
+        def lagrange(s: float) -> np.ndarray:
+            return np.clip(np.exp((s + log_pc) / p1), low, MAX_SPLIT)
+
+        members.append((lagrange, -80.0, 80.0))
+    best: tuple[tuple[bool, float], np.ndarray] | None = None
+    for split, lo, hi in members:
+        if predicted_error(contributions, slices, split(hi), rates) > target:
             lam = hi  # capped: the most this level can do
         else:
             for _ in range(40):
                 mid = 0.5 * (lo + hi)
-                if predicted_error(contributions, slices, split(mid)) > target:
+                if predicted_error(contributions, slices, split(mid), rates) > target:
                     lo = mid
                 else:
                     hi = mid
             lam = hi
         m = split(lam)
-        pred = predicted_error(contributions, slices, m)
+        pred = predicted_error(contributions, slices, m, rates)
         grid = grid_from_steps(t, h / m)
         key = (pred > target, float(len(grid)) if pred <= target else pred)
         if best is None or key < best[0]:
@@ -140,6 +227,21 @@ def zigzag(t: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     dev = np.abs(u[1:-1] - ubar)
     scale = np.maximum(np.abs(u).max(axis=0), 1e-300)
     return dev, np.percentile(dev, 95, axis=0) / scale
+
+
+def burst(dev: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """A localized zig-zag of each control: the largest ``|u_k − ū_k|`` (from
+    :func:`zigzag`) relative to the 95th percentile of ``|u|`` (nu,). A burst on a few
+    nodes raises ``max |u|`` itself, so the ratio of :func:`zigzag` stays small there.
+    The scale is at least BURST_FLOOR of the largest control's: a control that is idle
+    (a wrist joint with no load) does not burst on a start transient of its own size;
+    the BURST_EDGE nodes at either end are left out."""
+    p95 = np.percentile(np.abs(u), 95, axis=0)
+    scale = np.maximum(p95, max(BURST_FLOOR * float(p95.max(initial=0.0)), 1e-300))
+    # the generalized-α start mode at either end of the horizon (docs/any-urdf.md) is
+    # not a burst: it decays within a few steps, and the estimate measures it
+    inner = dev[BURST_EDGE:-BURST_EDGE] if len(dev) > 2 * BURST_EDGE else dev[:0]
+    return inner.max(axis=0, initial=0.0) / scale
 
 
 def interpolate_plan(

@@ -1,0 +1,77 @@
+"""The fitted error model of the optimizing pass and the burst test of the controls
+(docs/accuracy.md, "Fitted rates" and "Bursts")."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ffplanner.analysis.accuracy import BURST_LIMIT, oscillations
+from ffplanner.analysis.refine import ORDER, fitted_rates, predicted_error, refined_grid
+
+
+def _sizes(t: np.ndarray, density, order) -> np.ndarray:
+    """Contribution sizes of intervals whose error density scales like h^order(t)."""
+    tm = 0.5 * (t[1:] + t[:-1])
+    h = np.diff(t)
+    # per unit time, times the step: as (N-1, one target, one output) contributions
+    return (density(tm) * h ** order(tm) * h)[:, None, None]
+
+
+def test_fitted_rates_recover_the_observed_order():
+    """Contributions of order 2 on [0, 1) and of order 6 on [1, 2]: the fitted rates
+    recover both from two levels, the second with every step halved."""
+    order = lambda tm: np.where(tm < 1.0, 2.0, 6.0)  # noqa: E731
+    dens = lambda tm: 1.0 + 0.5 * np.sin(3 * tm)  # noqa: E731
+    tc = np.linspace(0.0, 2.0, 201)
+    tf = np.linspace(0.0, 2.0, 401)
+    p = fitted_rates(tc, _sizes(tc, dens, order), tf, _sizes(tf, dens, order), [slice(0, 1)])
+    tm = 0.5 * (tf[1:] + tf[:-1])
+    inner = (tm > 0.1) & (tm < 0.9)
+    far = (tm > 1.1) & (tm < 1.9)
+    assert np.allclose(p[inner], 2.0, atol=0.05), p[inner]
+    assert np.allclose(p[far], 6.0, atol=0.05), p[far]
+    # the same grid twice: nothing observed, the assumed order
+    same = fitted_rates(tf, _sizes(tf, dens, order), tf, _sizes(tf, dens, order), [slice(0, 1)])
+    assert np.all(same == ORDER)
+
+
+def test_a_growing_step_costs_the_observed_rate():
+    """Where the observed rate is high, the optimizing pass keeps the steps fine: the
+    prediction of doubling a step there is 2^p, not 4, and the grid it picks is finer
+    there than the one of the assumed order."""
+    t = np.linspace(0.0, 2.0, 401)
+    contrib = np.full((400, 1, 1), 1e-7)
+    rates = np.where(0.5 * (t[1:] + t[:-1]) < 1.0, ORDER, 8.0)
+    m = np.full(400, 0.5)
+    assumed = predicted_error(contrib, [slice(0, 1)], m)
+    fitted = predicted_error(contrib, [slice(0, 1)], m, rates)
+    assert np.isclose(assumed, 400 * 1e-7 * 4) and np.isclose(fitted, 200 * 1e-7 * (4 + 256))
+    coarse = refined_grid(t, contrib, [slice(0, 1)], 1e-4, coarsen=0.25)
+    graded = refined_grid(t, contrib, [slice(0, 1)], 1e-4, coarsen=0.25, rates=rates)
+    h = np.diff(graded)
+    assert len(graded) > len(coarse)
+    right = h[graded[1:] > 1.2]
+    left = h[graded[1:] < 0.8]
+    assert right.max() < 0.75 * left.min(), (right.max(), left.min())
+    # refinement (m >= 1) keeps the assumed order whatever the rates
+    assert predicted_error(contrib, [slice(0, 1)], np.full(400, 2.0), rates) == predicted_error(
+        contrib, [slice(0, 1)], np.full(400, 2.0)
+    )
+
+
+def test_a_burst_oscillates_and_the_start_mode_does_not():
+    """A zig-zag on a few nodes mid-horizon, 20 times the control's size, oscillates
+    although its 95th-percentile zig-zag is small; a zig-zag at the first nodes (the
+    start mode) and a start transient of an idle control do not."""
+    t = np.linspace(0.0, 2.0, 401)
+    smooth = np.sin(np.pi * t)
+    zig = np.where(np.arange(401) % 2, 1.0, -1.0)
+    burst = smooth + 20.0 * zig * np.exp(-(((t - 0.8) / 0.01) ** 2))
+    start = smooth + 20.0 * zig * (np.arange(401) < 12)
+    idle = 1e-6 * smooth + 0.02 * zig * (np.arange(401) < 8)
+    u = np.stack([burst, start, 50.0 * smooth + idle * 0, idle], axis=1)
+    ratios, osc = oscillations(t, u, ["burst", "start", "big", "idle"], 0.15)
+    assert ratios["burst"] < 0.15  # the 95th percentile does not see it
+    assert [o.actuator for o in osc] == ["burst"]
+    assert osc[0].burst > BURST_LIMIT and abs(osc[0].t - 0.8) < 0.02
+    assert "burst" in osc[0].describe(0.15)
