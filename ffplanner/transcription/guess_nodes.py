@@ -130,9 +130,10 @@ def solve_all_nodes(nlp, q: np.ndarray, tol: float = 1e-13) -> tuple[np.ndarray,
     all nodes are polished together to the same tolerance by Newton steps on one
     evaluation of all nodes each. Returns the configurations and the stacked Jacobians
     there (N, rows, nv), or ``None`` — then the node-by-node solve runs, which also
-    names any failure — for a model other than the plain one (Lie-group coordinates,
-    loop closures, more unknowns than rows: the solution would then depend on the path
-    of the iterates), a large or capped step, no convergence or a near-singular output.
+    names any failure — for a model other than the plain one (no batched node
+    evaluation, Lie-group coordinates, loop closures, more unknowns than rows: the
+    solution would then depend on the path of the iterates), a large or capped step,
+    no convergence or a near-singular output.
 
     Args:
         q: the start of the first node's Newton solve (the seeded rest configuration).
@@ -141,7 +142,8 @@ def solve_all_nodes(nlp, q: np.ndarray, tol: float = 1e-13) -> tuple[np.ndarray,
     N, nv, ny = nlp.N, system.nv, system.ny
     kin_cols, statics = guess_columns(system), static_coordinates(system)
     cols = np.union1d(kin_cols, statics).astype(int)
-    if not system.is_euclidean or system.nlam or ny + len(statics) != len(cols) or N < 2:
+    plain = system.batched_evaluation and system.is_euclidean and not system.nlam
+    if not plain or ny + len(statics) != len(cols) or N < 2:
         return None
     t, Yd = nlp.t, nlp.y_des
     Q = np.empty((N, nv))
