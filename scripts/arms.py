@@ -16,8 +16,9 @@ on the wanted inverse-kinematics branch and a short path. Derived, not chosen:
 - pre/post-actuation: the zero-dynamics advice (5 time constants) of a first build,
   rounded up to 0.1 s, at least 0.3 s and at most 2 s; 40 nodes per second.
 
-Usage: ``PYTHONPATH=$PWD python3 scripts/arms.py OUT [ARM ...] [--rest]`` (``--rest`` adds
-``rest: {start: all, end: passive}`` to every task). ``OUT/table.json`` gets the rows.
+Usage: ``PYTHONPATH=$PWD python3 scripts/arms.py OUT [ARM ...] [--rest] [-v]`` (``--rest``
+adds ``rest: {start: all, end: passive}`` to every task, ``-v`` logs the SQP's iterations
+and strategy switches). ``OUT/table.json`` gets the rows.
 """
 
 from __future__ import annotations
@@ -341,8 +342,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("arms", nargs="*", default=list(ARMS))
     ap.add_argument("--rest", nargs="?", const="both", default=None, choices=["both", "start"])
     ap.add_argument("--check", action="store_true", help="only build the guess and the horizon advice")
+    ap.add_argument(
+        "-v", "--verbose", action="store_true", help="log the SQP iterations (J, viol, stat, step, strategy)"
+    )
     a = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    if a.verbose:
+        logging.getLogger("ffplanner.solvers.sqp").setLevel(logging.INFO)
     rows = []
     for name in a.arms:
         try:
