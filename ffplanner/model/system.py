@@ -20,6 +20,7 @@ import pinocchio as pin
 
 from ffplanner.config import load_yaml
 from ffplanner.errors import ConfigError, UnknownNameError
+from ffplanner.model.dynamics_hessian import euclidean_dynamics_hessian
 from ffplanner.model.output_kinematics import OutputKinematics
 from ffplanner.model.spec import Output, PassiveJoint
 from ffplanner.model.system_file import parse_system
@@ -326,7 +327,9 @@ class System:
         derivative in Python).
         """
         if self.is_euclidean:
-            return self._euclidean_dynamics_hessian(q, v, qdd, mu, step)
+            return euclidean_dynamics_hessian(
+                self.model, self.data, self._model0, self._data0, q, v, qdd, mu, step
+            )
         nv = self.nv
         H = np.zeros((3 * nv, 3 * nv))
         # qdd-q block: d(M mu)/dq
@@ -350,35 +353,6 @@ class System:
             gm = self._qv_gradient(qm, v, qdd, mu)
             col = (gp - gm) / (2 * step)
             H[: 2 * nv, j] = col
-        H[:nv, nv : 2 * nv] = H[nv : 2 * nv, :nv].T
-        H[:nv, :nv] = 0.5 * (H[:nv, :nv] + H[:nv, :nv].T)
-        return H
-
-    def _euclidean_dynamics_hessian(
-        self, q: np.ndarray, v: np.ndarray, qdd: np.ndarray, mu: np.ndarray, step: float
-    ) -> np.ndarray:
-        """:meth:`dynamics_hessian` on a vector space: the same blocks from the raw RNEA
-        derivatives. The springs and dampers add ``K`` and ``D`` to the first derivatives,
-        constants that drop out of the second ones, so each call skips
-        :meth:`dynamics_derivatives`' copies and sums (the exact Hessian's evaluation
-        on the elastic chains was mostly that overhead)."""
-        nv = self.nv
-        rd = pin.computeRNEADerivatives
-        m0, d0, model, data = self._model0, self._data0, self.model, self.data
-        H = np.zeros((3 * nv, 3 * nv))
-        zero = np.zeros(nv)
-        dMmu = rd(m0, d0, q, zero, mu)[0]
-        H[2 * nv :, :nv] = dMmu
-        H[:nv, 2 * nv :] = dMmu.T
-        eye = np.eye(nv)
-        for j in range(nv):
-            H[nv : 2 * nv, nv + j] = rd(m0, d0, q, eye[j], zero)[1].T @ mu
-        for j in range(nv):
-            dqp, dvp, _ = rd(model, data, q + step * eye[j], v, qdd)
-            gq, gv = dqp.T @ mu, dvp.T @ mu
-            dqm, dvm, _ = rd(model, data, q - step * eye[j], v, qdd)
-            H[:nv, j] = (gq - dqm.T @ mu) / (2 * step)
-            H[nv : 2 * nv, j] = (gv - dvm.T @ mu) / (2 * step)
         H[:nv, nv : 2 * nv] = H[nv : 2 * nv, :nv].T
         H[:nv, :nv] = 0.5 * (H[:nv, :nv] + H[:nv, :nv].T)
         return H
