@@ -226,8 +226,7 @@ def plan(
         if accuracy.refine and warm.same_span(problem.reference.horizon.times):
             problem = problem.with_grid(warm.t)
     advice = None
-    # the last level whose plan was an artefact (stalled, or oscillating): with the next,
-    # the observed rate of the contributions (refine.fitted_rates; docs/accuracy.md)
+    # the last level whose plan was an artefact: its estimate gives refine.fitted_rates
     previous: tuple[np.ndarray, object] | None = None
     while True:
         if level_callback is not None:
@@ -379,10 +378,10 @@ def _optimized(
     previous=None,
 ):
     """A refined plan that meets the tolerance with margin: the grid with the fewest nodes
-    predicted to meet it (steps may grow too, by up to 4x, then, if that plan misses, by
-    up to 2x; never below the task's node count), solved warm and kept only if it meets
-    the tolerance without oscillation. After a level whose plan was an artefact
-    (``previous``), a grown step costs the rate observed since (refine.fitted_rates)."""
+    predicted to meet it (steps may grow by up to 4x, then 2x; never below the task's
+    node count), solved warm and kept only if it meets the tolerance without oscillation,
+    then the pass again from it. After a level whose plan was an artefact (``previous``),
+    a grown step costs the rate observed since (refine.fitted_rates)."""
     rates = None
     if previous is not None:
         rates = fitted_rates(
@@ -412,7 +411,7 @@ def _optimized(
             solver or SQPOptions(),
             max_iterations=min((solver or SQPOptions()).max_iterations, _OPTIMIZE_ITERATIONS),
         )
-        cand, nlp2, _ = _solve_level(
+        cand, nlp2, x2 = _solve_level(
             problem.with_grid(t), options, quick, callback, WarmStart.from_iterate(nlp, x), None
         )
         err2, est2 = float("nan"), None
@@ -421,7 +420,8 @@ def _optimized(
             err2 = max(est2.estimated_output_error.values(), default=0.0)
         levels.append(Level(nlp2.N, cand.iterations, cand.status.value, err2, cand.timings["solve_time_s"]))
         if est2 is not None and err2 <= acc.tolerance and not est2.oscillations:
-            return cand, est2
+            args = (acc, system, levels, nodes_initial, previous)
+            return _optimized(problem, options, solver, callback, level_callback, nlp2, x2, cand, est2, *args)
     return result, est
 
 
