@@ -48,6 +48,9 @@ _log = logging.getLogger(__name__)
 
 # the last resort where the other strategies stall (docs/solver.md)
 DAMPED = "gauss-newton-damped"
+# stalled steps cut back to this length or less (six halvings) are a crawl: a trial step
+# cut back further still, lowering the merit less, is no way out of it (docs/solver.md)
+_CRAWL = 1.0 / 64.0
 
 # the contracts live in sqp_options; importing them from here keeps working
 __all__ = ["STRATEGIES", "TERMINATIONS", "Iteration", "SQPOptions", "SQPResult", "Status", "solve"]
@@ -407,25 +410,29 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
                 if st.sol.status == "solved":
                     search(st)
                     steps.append(st)
-            # a trial step offers a way out of the stall if it lowers the merit more than
-            # the stalled strategy's own step, or is cut back less; one the line search
-            # accepts but cuts shorter, lowering the merit less, does not (an exact step
-            # cut to 1e-5 next to a Gauss-Newton step cut to 1e-3, docs/solver.md)
-            helped = any(
-                st is not main
-                and st.accepted is not None
-                and (
-                    st.merit < main.merit
-                    or (main.accepted is not None and st.accepted.alpha >= main.accepted.alpha)
+            # a way out of the stall: any accepted step, as long as the stalled steps are not
+            # a crawl (cut back to _CRAWL or less); out of a crawl, only a trial step that
+            # lowers the merit more or is cut back less (an exact step cut to 1e-5 next to
+            # a Gauss-Newton step cut to 2e-3 is none; docs/solver.md)
+            alpha = main.accepted.alpha if main.accepted is not None else 1.0
+            crawl = main.accepted is not None and alpha <= _CRAWL
+            way_out = any(st.accepted is not None for st in steps) and (
+                not crawl
+                or any(
+                    st is not main
+                    and st.accepted is not None
+                    and (st.merit < main.merit or st.accepted.alpha >= alpha)
+                    for st in steps
                 )
-                for st in steps
             )
-            exhausted = strategy != "gauss-newton" or "exact" not in available or not helped
+            exhausted = strategy != "gauss-newton" or "exact" not in available or not way_out
+            if crawl and not way_out and tried:
+                _log.debug("trial at iteration %d: no trial step is a way out of the crawl", it)
             if damp_ok and exhausted:
                 # the default strategies stall (the exact Hessian was kept and stalls in
-                # turn, or failed its probation) or none of their steps beats the stalled
-                # one: the damped Gauss-Newton step, the last resort (on probation when
-                # taken from Gauss-Newton, as the exact Hessian)
+                # turn, or failed its probation), none of their steps is accepted, or none
+                # is a way out of a crawl: the damped Gauss-Newton step, the last resort
+                # (on probation when taken from Gauss-Newton, as the exact Hessian)
                 tried.append(DAMPED)
                 st = damped()
                 out.strategy_trials += 1
