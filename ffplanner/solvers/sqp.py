@@ -426,8 +426,6 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
                 )
             )
             exhausted = strategy != "gauss-newton" or "exact" not in available or not way_out
-            if crawl and not way_out and tried:
-                _log.debug("trial at iteration %d: no trial step is a way out of the crawl", it)
             if damp_ok and exhausted:
                 # the default strategies stall (the exact Hessian was kept and stalls in
                 # turn, or failed its probation), none of their steps is accepted, or none
@@ -438,14 +436,8 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
                 out.strategy_trials += 1
                 if st.sol.status == "solved":
                     steps.append(st)
-            for st in steps:
-                _log.debug(
-                    "trial at iteration %d: %s step %s, merit %.10e",
-                    it,
-                    st.strategy,
-                    "rejected" if st.accepted is None else f"{st.accepted.alpha:.3g}",
-                    st.merit,
-                )
+            trials = [(st.strategy, st.accepted and st.accepted.alpha, st.merit) for st in steps]
+            _log.debug("trials at iteration %d (strategy, step, merit): %s", it, trials)
             best = min(steps, key=lambda st: st.merit)
             if best is not main and best.accepted is not None and strategy == "gauss-newton":
                 probe = _Probation(saved, strategy, tuple(tried), it, kkt)
