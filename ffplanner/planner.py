@@ -358,7 +358,7 @@ def _solve_level(problem: Problem, options, solver, callback, warm: WarmStart | 
 # an optimizing pass is solved only when it saves at least this fraction of the nodes,
 # and given at most this many SQP iterations
 _OPTIMIZE_GAIN = 0.2
-_OPTIMIZE_ITERATIONS = 15
+_OPTIMIZE_ITERATIONS = 25
 
 
 def _optimized(
