@@ -90,9 +90,14 @@ def _graded(problem, nodes):
     return T * (s + 0.12 * np.sin(2 * np.pi * s))
 
 
-def _small_nlp(hessian="gauss-newton", nodes=6, stabilized=False, graded=False):
+def _small_nlp(hessian="gauss-newton", nodes=6, stabilized=False, graded=False, eps_a=1e-8):
     task = serial_task(nodes=nodes)
-    opts = TranscriptionOptions(scheme=task.transcription.scheme, hessian=hessian, stabilized=stabilized)
+    opts = TranscriptionOptions(
+        scheme=task.transcription.scheme,
+        hessian=hessian,
+        stabilized=stabilized,
+        acceleration_regularization=eps_a,
+    )
     problem = task.problem.with_grid(_graded(task.problem, nodes)) if graded else task.problem
     nlp = transcribe(problem, opts)
     if graded:
@@ -146,6 +151,28 @@ def test_gauss_newton_hessian_is_objective_hessian(graded):
     y = rng.normal(size=nlp.n_eq)
     He = nlp.lagrangian_hessian(x, y, model="exact").toarray()
     assert np.allclose(He, He.T, atol=1e-9) and not np.allclose(He, H, atol=1e-6)
+
+
+@pytest.mark.parametrize("hessian", ["gauss-newton", "exact"])
+def test_acceleration_regularization_derivatives(hessian):
+    """``ε_a Σ h ‖qdd‖²`` with a weight large enough to dominate the checks: its value
+    against the sum, its gradient and its curvature against finite differences."""
+    eps_a = 0.5
+    nlp, x, rng = _small_nlp(hessian, eps_a=eps_a, graded=True)
+    base, _, _ = _small_nlp(hessian, eps_a=0.0, graded=True)
+    z = nlp.split(x)
+    w = np.append(nlp.hk, nlp.hk[-1])
+    assert nlp.objective(x) - base.objective(x) == pytest.approx(eps_a * w @ np.sum(z["qdd"] ** 2, axis=1))
+    assert nlp.objective(x, regularized=False) == pytest.approx(base.objective(x, regularized=False))
+    g_fd = _fd(lambda v: np.array([nlp.objective(v)]), x)[0]
+    assert np.allclose(nlp.objective_gradient(x), g_fd, atol=1e-7)
+    y = rng.normal(size=nlp.n_eq) if hessian == "exact" else np.zeros(nlp.n_eq)
+
+    def grad_l(v):
+        return nlp.objective_gradient(v) + nlp.constraints_and_jacobian(v)[1].T @ y
+
+    H_fd = _fd(grad_l, x, eps=1e-5)
+    assert np.allclose(nlp.lagrangian_hessian(x, y).toarray(), H_fd, atol=2e-5, rtol=1e-5)
 
 
 @pytest.mark.parametrize("robot", ["serial_cart", "ur5_elastic", "fourbar"])

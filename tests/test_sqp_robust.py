@@ -365,9 +365,14 @@ def test_reference_case_keeps_the_plain_path():
 def test_elastic_arm_needs_the_switch():
     """Kinova with an elastic elbow at N = 40: Gauss-Newton alone stalls (short steps),
     with the switch to the exact Hessian the plan converges (the free start: without the
-    task's rest row)."""
+    task's rest row, and without the acceleration regularization, whose curvature on the
+    free start's fast modes lets Gauss-Newton converge here on its own)."""
     task = ffplanner.load_task(ROOT / "robots/kinova_elastic/task.yaml").override(nodes=40)
-    task = replace(task, problem=replace(task.problem, rest=Rest()))
+    task = replace(
+        task,
+        problem=replace(task.problem, rest=Rest()),
+        transcription=replace(task.transcription, acceleration_regularization=0.0),
+    )
     nlp = ffplanner.build(task.problem, task.transcription)
     x0 = rigid_guess(nlp, task.problem.seed)
     off = sqp.solve(nlp, x0, replace(task.solver, hessian_switch=False, max_iterations=15))

@@ -340,7 +340,7 @@ def load_task(path: str | FsPath, system: System | None = None) -> Task:
     ssec.string("type", "generalized-alpha", choices=["generalized-alpha"])
     scheme = GeneralizedAlpha(ssec.number("rho_inf", 0.5, low=0.0, high=1.0))
     rsec = sec.section("regularization", {})
-    rsec.check_keys(["control", "multipliers", "consistent_start"])
+    rsec.check_keys(["control", "acceleration", "multipliers", "consistent_start"])
     solver_sec = sec.section("solver", {})
     solver_sec.check_keys(
         [
@@ -359,6 +359,7 @@ def load_task(path: str | FsPath, system: System | None = None) -> Task:
             scheme=scheme,
             consistent_start=rsec.boolean("consistent_start", True),
             control_regularization=rsec.number("control", 1e-8, low=0.0),
+            acceleration_regularization=rsec.number("acceleration", 1e-8, low=0.0),
             multiplier_regularization=rsec.number("multipliers", 1e-6, low=0.0),
             hessian=solver_sec.string("hessian", "gauss-newton", choices=["exact", "gauss-newton"]),
             convexify=solver_sec.boolean("convexify", False),

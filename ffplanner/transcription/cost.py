@@ -1,7 +1,8 @@
 """The objective, Eq. (11): ``J = Σ_{k<N} h_k (Σ w_q e² + Σ w_u u²)`` of the task's
-terms, plus the well-posedness terms ``ε Σ h ‖u‖²`` (and ``ε Σ h ‖qdd‖²`` on massless
-coordinates, ``ε_λ Σ h ‖λ‖²`` on closure multipliers); its gradient and its Hessian
-(diagonal: the Gauss–Newton model, and the objective part of the exact one)."""
+terms, plus the well-posedness terms ``ε Σ h ‖u‖²``, ``ε_a Σ h ‖qdd‖²`` (on massless
+coordinates at least ``ε``) and ``ε_λ Σ h ‖λ‖²`` on closure multipliers; its gradient
+and its Hessian (diagonal: the Gauss–Newton model, and the objective part of the exact
+one)."""
 
 from __future__ import annotations
 
@@ -20,7 +21,9 @@ class Cost:
         objectives: the task's terms (each with ``weights(system)`` and
             ``references(system)``).
         hk: the step of every interval [s]; eps_u, eps_lam: the regularization weights.
-        massless: velocity coordinates without inertia (regularized in ``qdd``).
+        massless: velocity coordinates without inertia (regularized in ``qdd`` by at
+            least ``eps_u``).
+        eps_a: the acceleration regularization ``ε_a`` on every coordinate.
     """
 
     def __init__(
@@ -32,6 +35,7 @@ class Cost:
         eps_u: float,
         eps_lam: float,
         massless: np.ndarray,
+        eps_a: float = 0.0,
     ) -> None:
         self.system = system
         self.layout = layout
@@ -53,7 +57,14 @@ class Cost:
         # the last node that of the last interval
         self.reg_weight = np.append(hk, hk[-1])
         self.eps_u, self.eps_lam = eps_u, eps_lam
-        self.massless = massless
+        # ε Σ h qdd²: coordinates without inertia have generalized-α modes nothing else
+        # sees, and on lightly damped elastic chains the free initial and final states
+        # along the fast zero-dynamics modes are nearly flat for the objective
+        # (docs/solver.md): their accelerations are what gives them curvature
+        eps_qdd = np.full(layout.nv, float(eps_a))
+        eps_qdd[massless] = np.maximum(eps_qdd[massless], eps_u)
+        self.qdd_reg = np.flatnonzero(eps_qdd > 0)  # the regularized qdd coordinates
+        self.eps_qdd = eps_qdd[self.qdd_reg]
 
     def displacement(self, q: np.ndarray) -> np.ndarray:
         """``e = q ⊖ q_ref`` of every node (N, nv): the elastic displacement, and for
@@ -79,7 +90,7 @@ class Cost:
         w = self.reg_weight
         reg = (
             self.eps_lam * float(w @ np.sum(z["lam"] ** 2, axis=1))
-            + self.eps_u * float(w @ np.sum(z["qdd"][:, self.massless] ** 2, axis=1))
+            + float(w @ (z["qdd"][:, self.qdd_reg] ** 2 @ self.eps_qdd))
             if regularized
             else 0.0
         )
@@ -96,9 +107,9 @@ class Cost:
         G = np.zeros((L.N, L.nx))
         G[:, : L.nv] = 2 * self.node_weight[:, None] * self.wq[None, :] * e
         G[:, off["u"] : off["ggl"]] = 2 * self.u_weights() * z["u"]
-        if len(self.massless):  # ε Σ h qdd² on massless coordinates (their modes)
-            G[:, off["qdd"] + self.massless] = (
-                2 * self.reg_weight[:, None] * self.eps_u * z["qdd"][:, self.massless]
+        if len(self.qdd_reg):  # ε_a Σ h qdd²
+            G[:, off["qdd"] + self.qdd_reg] = (
+                2 * self.reg_weight[:, None] * self.eps_qdd * z["qdd"][:, self.qdd_reg]
             )
         if L.m:  # ε Σ h ‖λ‖²: the multipliers' spurious modes get curvature too
             G[:, off["lam"] : off["u"]] = 2 * self.reg_weight[:, None] * self.eps_lam * z["lam"]
@@ -109,16 +120,17 @@ class Cost:
         return 2 * self.node_weight[:, None] * self.wq[None, :]
 
     def qdd_curvature(self) -> np.ndarray:
-        """The regularization's ``∂²f/∂qdd²`` on the massless coordinates (N, len(massless))."""
-        return 2 * self.reg_weight[:, None] * self.eps_u * np.ones(len(self.massless))
+        """The regularization's ``∂²f/∂qdd²`` on the coordinates :attr:`qdd_reg`
+        (N, len(qdd_reg))."""
+        return 2 * self.reg_weight[:, None] * self.eps_qdd[None, :]
 
     def add_diagonal(self, P: Pattern, exact: bool) -> None:
-        """The Hessian's diagonal blocks other than ``q`` (``u``, massless ``qdd``
+        """The Hessian's diagonal blocks other than ``q`` (``u``, the regularized ``qdd``
         unless the exact model's node block holds them, ``λ``)."""
         L = self.layout
         P.add("u", L.cols("u"), L.cols("u"))
-        if len(self.massless) and not exact:
-            c = L.cols("qdd")[:, self.massless]
+        if len(self.qdd_reg) and not exact:
+            c = L.cols("qdd")[:, self.qdd_reg]
             P.add("qdd_reg", c, c)
         if L.m:
             P.add("lam", L.cols("lam"), L.cols("lam"))

@@ -63,6 +63,11 @@ class TranscriptionOptions:
             iterations and moves J by 1e-10 relative); J is reported without it.
         control_regularization: ``ε`` of the term ``ε Σ h ‖u‖²`` [1/N² s] added to the
             objective for well-posedness; J is reported without it.
+        acceleration_regularization: ``ε_a`` of the term ``ε_a Σ h ‖qdd‖²`` [s³] on every
+            coordinate, for well-posedness too: on lightly damped elastic chains the
+            free start and end states along the fast zero-dynamics modes are otherwise
+            nearly flat for the objective, and the SQP's steps along them huge
+            (docs/solver.md); J is reported without it.
         hessian: ``"gauss-newton"`` (the objective's exact Hessian, constraint curvature
             left out: on the reference cases it converges in as many iterations as the
             full one, at a third of the cost) or ``"exact"`` (plus the curvature of the
@@ -77,6 +82,7 @@ class TranscriptionOptions:
     scheme: GeneralizedAlpha = field(default_factory=GeneralizedAlpha)
     consistent_start: bool = True
     control_regularization: float = 1e-8
+    acceleration_regularization: float = 1e-8
     multiplier_regularization: float = 1e-6
     hessian: str = "gauss-newton"
     convexify: bool = False
@@ -85,12 +91,12 @@ class TranscriptionOptions:
     def __post_init__(self) -> None:
         if not isinstance(self.scheme, GeneralizedAlpha):
             raise ConfigError("scheme must be a GeneralizedAlpha", field="scheme")
-        if not self.control_regularization >= 0:
-            raise ConfigError(
-                f"got {self.control_regularization!r}",
-                field="regularization.control",
-                expected="a number >= 0",
-            )
+        for name, value in (
+            ("control", self.control_regularization),
+            ("acceleration", self.acceleration_regularization),
+        ):
+            if not value >= 0:
+                raise ConfigError(f"got {value!r}", field=f"regularization.{name}", expected="a number >= 0")
         if self.hessian not in HESSIANS:
             raise ConfigError(
                 f"got {self.hessian!r}", field="solver.hessian", expected="one of " + ", ".join(HESSIANS)
@@ -156,6 +162,7 @@ class NLP:
             options.control_regularization,
             options.multiplier_regularization,
             self.massless,
+            options.acceleration_regularization,
         )
         self._rows_setup()
         self.dynamics = DynamicsRows(system, self.layout, self.rows, self.stabilized)
@@ -367,8 +374,8 @@ class NLP:
             B[:, :nv, :nv] += self.servo.curvature(z, y[self.row["servo"]].reshape(N, self.ny))
             idx = np.arange(nv)
             B[:, idx, idx] += hq
-            if len(self.massless):
-                ii = 2 * nv + self.massless
+            if len(self.cost.qdd_reg):
+                ii = 2 * nv + self.cost.qdd_reg
                 B[:, ii, ii] += self.cost.qdd_curvature()
             if self.options.convexify:
                 B = _clip_psd(B)

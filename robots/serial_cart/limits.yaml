@@ -14,7 +14,8 @@ paths:
 objective:
   - {type: passive_motion, joints: [joint3], weight: 1.0}
 scheme: {type: generalized-alpha, rho_inf: 0.5}
-regularization: {control: 1.0e-8, consistent_start: true}
+# the paper's well-posedness measures only, as robots/serial_cart/task.yaml
+regularization: {control: 1.0e-8, acceleration: 0.0, consistent_start: true}
 limits:
   effort:
     joint2: {bound: 0.02, during: [0.0, 0.05]}

@@ -13,7 +13,9 @@ objective:
   - {type: passive_motion, joints: [joint3], weight: 1.0}   # J = sum_{k<N} h beta_k^2
 scheme: {type: generalized-alpha, rho_inf: 0.5}
 formulation: minimal
-regularization: {control: 1.0e-8, consistent_start: true}
+# the paper's well-posedness measures (also the benchmark peers'): ε Σ h ‖u‖² and no
+# acceleration term, which this case's slow zero dynamics do not need
+regularization: {control: 1.0e-8, acceleration: 0.0, consistent_start: true}
 initial_guess:
   seed: {joint1: -0.7, joint2: 1.4}   # elbow (joint 2) on the -x side of the line cart -> tip
 solver: {max_iterations: 50, tol_constraint: 1.0e-10, tol_stationarity: 1.0e-7}
