@@ -12,6 +12,7 @@ from ffplanner.analysis.accuracy import AccuracyOptions, Level, estimate, oscill
 from ffplanner.analysis.refine import MIN_SPLIT, fitted_rates, grid_from_steps, refined_grid
 from ffplanner.errors import ConfigError
 from ffplanner.model.absolute import AbsoluteSystem
+from ffplanner.problem.limits import violation
 from ffplanner.problem.task import Problem, Task
 from ffplanner.run.result import Result
 from ffplanner.run.run_info import RunInfo, SolverRecord, package_versions
@@ -33,13 +34,6 @@ _RESOLVED = 0.5
 def build(problem: Problem, options: TranscriptionOptions | None = None) -> NLP:
     """The inspectable sparse NLP of ``problem`` (see :class:`ffplanner.transcription.nlp.NLP`)."""
     return transcribe(problem, options)
-
-
-def _bound_violation(nlp: NLP, x: np.ndarray) -> float:
-    """Largest violation of the inequality limits (0 without limits)."""
-    from ffplanner.problem.limits import violation
-
-    return violation(nlp.inequalities, x)
 
 
 def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
@@ -68,7 +62,7 @@ def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
         ),
         "max_constraint_violation": float(np.abs(c).max()),
         "stationarity": float(res.stationarity),
-        "max_bound_violation": _bound_violation(nlp, res.x),
+        "max_bound_violation": violation(nlp.inequalities, res.x),  # 0 without limits
     }
     for o in system.outputs:
         residuals[f"max_servo_error_{o.name}"] = float(servo[:, system.output_slice(o.name)].max())
@@ -323,10 +317,15 @@ def plan(
 
 
 def _estimate(system, result: Result, acc: AccuracyOptions):
-    """The accuracy estimate of a plan (on the minimal tree's coordinates)."""
-    return estimate(
+    """The accuracy estimate of a plan (minimal coordinates). A burst alone does not reject
+    a plan that meets the tolerance (the flexible hub's sharp responses, docs/accuracy.md)."""
+    est = estimate(
         system, result.t, result.q[:, : system.nq], result.v[:, : system.nv], result.u, acc.zigzag_limit
     )
+    err = max(est.estimated_output_error.values(), default=0.0)
+    if acc.refine and err <= acc.tolerance:
+        est.oscillations = [o for o in est.oscillations if o.ratio > acc.zigzag_limit]
+    return est
 
 
 def _solve_level(problem: Problem, options, solver, callback, warm: WarmStart | None, advice):
