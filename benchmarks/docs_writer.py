@@ -43,6 +43,15 @@ def targets(rep: dict[str, Any]) -> str:
     def add(name: str, value: str, ok: bool | None) -> None:
         rows.append(f"| {name} | {value} | {'–' if ok is None else 'yes' if ok else '**no**'} |")
 
+    def against_acados(name: str, ratios: dict[str, Any], factor: float) -> None:
+        """The solver-call target against acados, with the other two ratios reported."""
+        ac = ratios["acados"]
+        add(
+            f"{name} ≥ {factor:g}",
+            f"{ac['solve']:.2f}× (repeated solve {ac['total']:.2f}×, from scratch {ac['scratch']:.1f}×)",
+            ac["solve"] >= factor,
+        )
+
     g = _at(rep, 100)
     if g:
         runs, ra = _runs(g), g["ratios"]
@@ -50,12 +59,7 @@ def targets(rep: dict[str, Any]) -> str:
         add("N = 100: ≤ 6 SQP iterations", f"{ff['iterations']}", ff["iterations"] <= 6)
         add("N = 100: median solve ≤ 40 ms", f"{ff['solve_s'] * 1e3:.1f} ms", ff["solve_s"] <= 0.040)
         if "acados" in ra:
-            ac = ra["acados"]
-            add(
-                "N = 100: acados, the best peer: solve / ffplanner ≥ 3",
-                f"{ac['solve']:.2f}× (repeated solve {ac['total']:.2f}×, from scratch {ac['scratch']:.1f}×)",
-                ac["solve"] >= 3,
-            )
+            against_acados("N = 100: acados, the best peer: solve / ffplanner", ra, 3)
         if "casadi_sx" in ra:
             sx = ra["casadi_sx"]
             add("N = 100: solve ≥ 2× faster than CasADi + IPOPT", f"{sx['solve']:.2f}×", sx["solve"] >= 2)
@@ -69,12 +73,7 @@ def targets(rep: dict[str, Any]) -> str:
         add(f"N = 100: J of all {len(js)} within 0.5 %", f"spread {spread:.1e} (relative)", spread <= 5e-3)
     g = _at(rep, 1600)
     if g and "acados" in g["ratios"]:
-        ac = g["ratios"]["acados"]
-        add(
-            "N = 1600: acados solve / ffplanner ≥ 5",
-            f"{ac['solve']:.2f}× (repeated solve {ac['total']:.2f}×, from scratch {ac['scratch']:.1f}×)",
-            ac["solve"] >= 5,
-        )
+        against_acados("N = 1600: acados solve / ffplanner", g["ratios"], 5)
     if g and "casadi_sx" in g["ratios"]:
         sx = g["ratios"]["casadi_sx"]
         add(
