@@ -157,12 +157,15 @@ def test_ur5_elastic_line_converges():
 def test_ur5_urdf_effort_limits_active():
     """URDF effort limits (150 N m shoulders, 28 N m wrists) below the free solution's
     peaks (at the last node, where the inverse has freedom): converges, all bounds hold
-    to 1e-9, J goes up."""
+    to 1e-9, J goes up. Without the acceleration regularization: it gives the free end
+    state curvature and takes those peaks away (max |u| 29 N m), so the limits would not
+    be active."""
     from dataclasses import replace
 
     from ffplanner.problem.limits import Limits
 
     task = given_grid_task(UR5 / "task.yaml").override(nodes=40)
+    task = replace(task, transcription=replace(task.transcription, acceleration_regularization=0.0))
     free = plan(task)
     eff = np.array([150.0, 150.0, 28.0, 28.0, 28.0])
     assert np.any(np.abs(free.u).max(axis=0) > eff)
