@@ -20,7 +20,7 @@ import pinocchio as pin
 
 from ffplanner.config import load_yaml
 from ffplanner.errors import ConfigError, UnknownNameError
-from ffplanner.model.dynamics_hessian import euclidean_dynamics_hessian
+from ffplanner.model.dynamics_hessian import dynamics_hessian
 from ffplanner.model.output_kinematics import OutputKinematics
 from ffplanner.model.spec import Output, PassiveJoint
 from ffplanner.model.system_file import parse_system
@@ -317,45 +317,31 @@ class System:
     def dynamics_hessian(
         self, q: np.ndarray, v: np.ndarray, qdd: np.ndarray, mu: np.ndarray, step: float = 1e-6
     ) -> np.ndarray:
-        """Second derivative of ``μᵀ r(q, v, qdd)`` over ``(q, v, qdd)``, shape (3 nv, 3 nv).
+        """Second derivative of ``μᵀ r(q, v, qdd)`` over ``(q, v, qdd)``, shape (3 nv, 3 nv)
+        (the blocks: :func:`ffplanner.model.dynamics_hessian.dynamics_hessian`).
 
-        Exact blocks: ``qdd``-``qdd`` is zero (r is linear in qdd); ``qdd``-``q`` is
-        ``∂(M μ)/∂q``, the RNEA derivative at ``(q, 0, μ)`` without gravity; ``v``-``v``
-        comes by polarization of the (quadratic in v) velocity derivative.
-        ``q``-``q`` and ``q``-``v`` are central differences of the analytic gradient
-        along each tangent direction (Pinocchio exposes no second-order RNEA
-        derivative in Python).
-        """
+        On a vector space the springs and dampers add ``K`` and ``D`` to the first
+        derivatives, constants that drop out of the differences, so the gradient there is
+        a bare ``computeRNEADerivatives`` (the exact Hessian's evaluation on the elastic
+        chains was mostly the copies and sums of :meth:`dynamics_derivatives`); on a Lie
+        group the spring's ``dDifference`` has a second derivative of its own."""
         if self.is_euclidean:
-            return euclidean_dynamics_hessian(
-                self.model, self.data, self._model0, self._data0, q, v, qdd, mu, step
-            )
-        nv = self.nv
-        H = np.zeros((3 * nv, 3 * nv))
-        # qdd-q block: d(M mu)/dq
-        dMmu = pin.computeRNEADerivatives(self._model0, self._data0, q, np.zeros(nv), mu)[0]
-        H[2 * nv :, :nv] = dMmu
-        H[:nv, 2 * nv :] = dMmu.T
-        # v-v block: dtau_dv(q, v) is linear in v
-        zero = np.zeros(nv)
-        for j in range(nv):
-            e = zero.copy()
-            e[j] = 1.0
-            dv_e = pin.computeRNEADerivatives(self._model0, self._data0, q, e, zero)[1]
-            H[nv : 2 * nv, nv + j] = dv_e.T @ mu
-        # q-q and v-q blocks: central differences of the analytic (q, v) gradient
-        for j in range(nv):
-            e = zero.copy()
-            e[j] = step
-            qp = pin.integrate(self.model, q, e)
-            qm = pin.integrate(self.model, q, -e)
-            gp = self._qv_gradient(qp, v, qdd, mu)
-            gm = self._qv_gradient(qm, v, qdd, mu)
-            col = (gp - gm) / (2 * step)
-            H[: 2 * nv, j] = col
-        H[:nv, nv : 2 * nv] = H[nv : 2 * nv, :nv].T
-        H[:nv, :nv] = 0.5 * (H[:nv, :nv] + H[:nv, :nv].T)
-        return H
+            model, data, rd = self.model, self.data, pin.computeRNEADerivatives
+
+            def gradient(qs: np.ndarray) -> np.ndarray:
+                dq, dv, _ = rd(model, data, qs, v, qdd)
+                return np.concatenate([dq.T @ mu, dv.T @ mu])
+
+            return dynamics_hessian(self._model0, self._data0, q, mu, gradient, np.add, step)
+        return dynamics_hessian(
+            self._model0,
+            self._data0,
+            q,
+            mu,
+            lambda qs: self._qv_gradient(qs, v, qdd, mu),
+            lambda qs, e: pin.integrate(self.model, qs, e),
+            step,
+        )
 
     def _qv_gradient(self, q: np.ndarray, v: np.ndarray, qdd: np.ndarray, mu: np.ndarray) -> np.ndarray:
         dq, dv, _ = self.dynamics_derivatives(q, v, qdd)
