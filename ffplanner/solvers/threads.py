@@ -3,8 +3,7 @@
 The dense and band kernels of a plan are small (reduced Hessians of a few dozen rows,
 band LUs with half-bands of 20 … 300, products with ``r`` columns): OpenBLAS's threads
 cannot split them usefully, and on a machine whose cores are busy with other work their
-spin-waiting costs far more than they could give (docs/performance.md has the figures:
-up to 13× on the flexible link's basis QP, 2–3× on the serial task). Everything
+spin-waiting costs more than they could give (docs/performance.md has the figures). Everything
 ``plan`` and the SQP do therefore runs with the BLAS on one thread; the caller's own
 thread settings are restored on return.
 """
