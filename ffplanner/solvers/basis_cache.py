@@ -70,12 +70,17 @@ class BasisCache:
                 self.hits += 1
             return b
 
+    def _remember(self, table: OrderedDict, key: bytes, value) -> None:
+        """``table[key] = value`` as the most recent entry, the oldest beyond ``size`` out
+        (the caller holds the lock)."""
+        table[key] = value
+        table.move_to_end(key)
+        while len(table) > self.size:
+            table.popitem(last=False)
+
     def put(self, key: bytes, basis: Basis) -> None:
         with self._lock:
-            self._picks[key] = basis
-            self._picks.move_to_end(key)
-            while len(self._picks) > self.size:
-                self._picks.popitem(last=False)
+            self._remember(self._picks, key, basis)
 
     def discard(self, key: bytes) -> None:
         with self._lock:
@@ -85,10 +90,7 @@ class BasisCache:
         """Remember that no basis holds for this pattern (its QPs go to the KKT LU)."""
         with self._lock:
             self._picks.pop(key, None)
-            self._refused[key] = None
-            self._refused.move_to_end(key)
-            while len(self._refused) > self.size:
-                self._refused.popitem(last=False)
+            self._remember(self._refused, key, None)
 
     def refused(self, key: bytes) -> bool:
         with self._lock:
