@@ -46,29 +46,22 @@ from ffplanner.transcription.guess import rigid_guess
 
 # robot, elastic joint, locked joints, output frame, seed [rad], path:
 # ("line", direction, length [m]) or ("arc", radius [m], angle [deg], axis 1, axis 2)
+# the UR arms share one seed: elbow up, tool pointing down
+UR_SEED = {"shoulder_lift_joint": -1.3, "elbow_joint": 1.6, "wrist_1_joint": -1.25, "wrist_2_joint": -1.5708}
+
 ARMS: dict[str, dict] = {
     "ur3": dict(
         robot="ur3_robot",
         elastic="elbow_joint",
         frame="tool0",
-        seed={
-            "shoulder_lift_joint": -1.3,
-            "elbow_joint": 1.6,
-            "wrist_1_joint": -1.25,
-            "wrist_2_joint": -1.5708,
-        },
+        seed=UR_SEED,
         path=("line", [0.0, 1.0, 0.0], 0.1),
     ),
     "ur5_shoulder": dict(
         robot="ur5",
         elastic="shoulder_lift_joint",
         frame="tool0",
-        seed={
-            "shoulder_lift_joint": -1.3,
-            "elbow_joint": 1.6,
-            "wrist_1_joint": -1.25,
-            "wrist_2_joint": -1.5708,
-        },
+        seed=UR_SEED,
         path=("line", [0.0, 1.0, 0.0], 0.1),
     ),
     "xarm7": dict(
