@@ -11,6 +11,7 @@ import pytest
 from factories import SERIAL_DIR, serial_task
 
 import ffplanner
+from ffplanner.analysis.refine import interpolate_plan
 from ffplanner.cli import main
 from ffplanner.errors import ConfigError
 from ffplanner.problem.parameters import apply_parameters
@@ -91,6 +92,23 @@ def test_with_refinement_the_plan_grid_is_reused():
     _same_plan(warm, ref)
     assert len(warm.t) == len(ref.t) and len(warm.accuracy.levels) == 1
     assert warm.iterations < ref.iterations
+
+
+def test_on_another_grid_the_pseudo_accelerations_follow_the_recursion(cold):
+    """Interpolated onto a grid that is not a refinement of the plan's, the start's
+    pseudo-accelerations are the recursion's for the interpolated q̈: its rows start far
+    closer to zero than with a interpolated like the other arrays."""
+    task = serial_task(nodes=97)
+    nlp = ffplanner.build(task.problem, task.transcription)
+    x = WarmStart.from_result(cold).iterate(nlp)
+    ga = nlp.row["ga"]
+    recomputed = np.abs(nlp.constraints(x)[ga]).max()
+    arrays = {k: np.asarray(getattr(cold, k)) for k in ("q", "v", "qdd", "a", "lam", "u")}
+    arrays["ggl"] = np.zeros((len(cold.t), nlp.layout.nggl))
+    z = nlp.split(x)
+    z["a"] = interpolate_plan(nlp.system.model, nlp.layout.euclidean, cold.t, arrays, np.asarray(nlp.t))["a"]
+    interpolated = np.abs(nlp.constraints(nlp.layout.join(**z))[ga]).max()
+    assert recomputed < 0.1 * interpolated
 
 
 def test_a_plan_that_does_not_fit_is_refused(cold):

@@ -104,4 +104,10 @@ class WarmStart:
             arrays["ggl"] = np.zeros((len(self.t), L.nggl))
         t_new = np.clip(np.asarray(nlp.t) + self.time_shift, self.t[0], self.t[-1])
         out = interpolate_plan(nlp.system.model, L.euclidean, self.t, arrays, t_new)
+        if not (len(t_new) == len(self.t) and np.allclose(t_new, self.t, rtol=0.0, atol=1e-12)):
+            # the pseudo-accelerations lag q̈ by a fraction of the step (scheme.gammas), so
+            # on another grid they are not the interpolated ones: where the fast modes are
+            # excited the interpolated ones leave the recursion's rows 100× the residual
+            # of recomputing them from the interpolated q̈ (docs/accuracy.md)
+            out["a"] = nlp.options.scheme.pseudo_accelerations(out["qdd"], a0=out["a"][0])
         return L.join(**{k: out[k] for k in ARRAYS})
