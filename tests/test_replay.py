@@ -123,6 +123,24 @@ def test_feedforward_plus_weak_pd_beats_pd_alone(task, run100):
     assert pd.max_deviation("tip") > 100 * ff_pd.max_deviation("tip")
 
 
+@pytest.mark.slow  # over a second: not in the edit loop's fast subset
+def test_auto_integrator_is_implicit_where_the_feedback_is_stiff(serial60):
+    """Stiff PD (kd 2000 N m s/rad) puts h·ρ(A − B G) far outside DOP853's stability
+    region: ``auto`` picks Radau, and the replay agrees with the explicit one in fewer
+    evaluations; with weak PD it stays explicit."""
+    task, res = serial60
+    sys = task.problem.system
+    stiff = replay(res, sys, ReplayOptions(kp=100.0, kd=2000.0))
+    explicit = replay(res, sys, ReplayOptions(kp=100.0, kd=2000.0, method="DOP853"))
+    assert stiff.stats["integrator"]["method"] == "Radau"
+    assert stiff.stats["integrator"]["max_step_stiffness"] > 50.0
+    for out in ("cart", "tip"):
+        assert stiff.max_deviation(out) == pytest.approx(explicit.max_deviation(out), rel=1e-6)
+    assert stiff.stats["nfev"] < 0.5 * explicit.stats["nfev"]
+    weak = replay(res, sys, ReplayOptions(kp=100.0, kd=20.0))
+    assert weak.stats["integrator"]["method"] == "DOP853"
+
+
 def test_system_mismatch_is_detected(task, run100):
     sys = task.problem.system
     soft = System(

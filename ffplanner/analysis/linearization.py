@@ -251,6 +251,24 @@ def discretize_linear_hold(lin: Linearization) -> tuple[np.ndarray, np.ndarray, 
 
 
 # ------------------------------------------------------------------ LQR
+def step_stiffness(lin: Linearization, feedback: np.ndarray | None = None) -> np.ndarray:
+    """Per interval, ``h_k`` times the spectral radius of the (closed-loop) state matrix
+    ``A_k − B_k G_k`` at its start (N − 1,) [-]: how far outside an explicit integrator's
+    stability region one step over the interval would be (DOP853's reaches about 6).
+
+    Args:
+        lin: the linearization.
+        feedback: gains ``G`` (N, nu, 2 nv) or (nu, 2 nv) of a feedback ``u = u_ff − G x``
+            [N/m, N s/m, ...]; ``None``: the open loop.
+    """
+    A = lin.A[:-1]
+    if feedback is not None:
+        G = np.broadcast_to(np.asarray(feedback, dtype=float), (len(lin.t),) + np.shape(feedback)[-2:])
+        A = A - lin.B[:-1] @ G[:-1]
+    radius = np.abs(np.linalg.eigvals(A)).max(axis=1)
+    return lin.steps * radius
+
+
 def open_loop_growth(lin: Linearization) -> tuple[float, float]:
     """The fastest growth of the frozen-time linearizations: the largest real part of
     the eigenvalues of ``A_k`` over the nodes [1/s], and its node time [s].

@@ -94,7 +94,12 @@ __all__ = [
 
 _log = logging.getLogger(__name__)
 
-METHODS = ("DOP853", "Radau", "RK45", "LSODA", "BDF")
+METHODS = ("auto", "DOP853", "Radau", "RK45", "LSODA", "BDF")
+
+#: ``method="auto"`` integrates with Radau (implicit) where one step of the interval is
+#: this far outside the explicit DOP853's stability region, ``h ρ(A − B G)``: PD gains
+#: of 100 N m/rad on a light arm's joints make ``h ρ`` 10⁴, where DOP853 takes 50× as long
+STIFF_STEP = 50.0
 
 
 @dataclass(frozen=True)
@@ -102,7 +107,10 @@ class ReplayOptions:
     """How to replay.
 
     Attributes:
-        method: SciPy ``solve_ivp`` method (``DOP853`` explicit, ``Radau`` implicit).
+        method: SciPy ``solve_ivp`` method (``DOP853`` explicit, ``Radau`` implicit), or
+            ``auto``: DOP853, unless the feedback makes the closed loop stiff (some
+            ``h_k ρ(A_k − B_k G_k) > STIFF_STEP``: the spectral radius of the linearized
+            closed loop times the step), then Radau; closed chains (not linearized) DOP853.
         rtol, atol: integrator tolerances (relative, absolute in SI units).
         kp: PD stiffness on the actuated joints [N/m or N m/rad], scalar or one per actuator.
         kd: PD damping on the actuated joints [N s/m or N m s/rad], scalar or per actuator.
@@ -116,7 +124,7 @@ class ReplayOptions:
         lqr_weights: its weights (default :class:`~ffplanner.analysis.lqr.LQRWeights`).
     """
 
-    method: str = "DOP853"
+    method: str = "auto"
     rtol: float = 1e-10
     atol: float = 1e-10
     kp: float | tuple[float, ...] = 0.0
@@ -191,6 +199,16 @@ class ReplayResult(ReplayTrace):
                 "error": {lab: self.error[:, i].tolist() for i, lab in enumerate(self.output_labels)},
             },
         }
+
+
+def _feedback_gains(system: System, kp: np.ndarray, kd: np.ndarray, lqr_gains) -> np.ndarray:
+    """The replay's feedback as ``u = u_ff − G x`` on ``x = (δq, δv)``: PD on the actuated
+    coordinates plus the LQR's gains, (N, nu, 2 nv) or (nu, 2 nv)."""
+    nv, nu = system.nv, system.nu
+    sel = np.zeros((nu, nv))
+    sel[np.arange(nu), system.actuated_v] = 1.0
+    G = np.hstack([kp[:, None] * sel, kd[:, None] * sel])
+    return G if lqr_gains is None else G + lqr_gains
 
 
 def check_consistency(system: System, result: Result, tol: float = 1e-6) -> float:
@@ -353,6 +371,20 @@ def replay(
                 "max_gain": float(np.abs(lqr_gains).max()),
                 "interpolation": "piecewise linear K between nodes",
             }
+    method = options.method
+    if not closed:
+        stiff = lz.step_stiffness(lin, _feedback_gains(system, kp, kd, lqr_gains))
+        k_stiff = int(np.argmax(stiff))
+        if method == "auto":
+            method = "Radau" if stiff[k_stiff] > STIFF_STEP else "DOP853"
+        stats["integrator"] = {
+            "method": method,
+            "max_step_stiffness": float(stiff[k_stiff]),
+            "t_s": float(tk[k_stiff]),
+        }
+    else:
+        method = "DOP853" if method == "auto" else method
+        stats["integrator"] = {"method": method}
 
     def to_q(qs, d):
         return qs + d if euclid else pin.integrate(model, qs, d)
@@ -401,7 +433,7 @@ def replay(
             rhs,
             (t0, t1),
             np.concatenate([np.zeros(nv), v_cur]),
-            method=options.method,
+            method=method,
             rtol=options.rtol,
             atol=options.atol,
             t_eval=t_eval,

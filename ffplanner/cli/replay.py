@@ -46,7 +46,12 @@ def register(sub) -> None:
         "run, else system.yaml beside the URDF)",
     )
     p.add_argument("--system", help="system file, if no task is given")
-    p.add_argument("--method", default="DOP853", choices=METHODS, help="solve_ivp method")
+    p.add_argument(
+        "--method",
+        default="auto",
+        choices=METHODS,
+        help="solve_ivp method (auto: DOP853, or Radau where the feedback makes the loop stiff)",
+    )
     p.add_argument("--rtol", type=float, default=1e-10, help="relative tolerance (1e-10)")
     p.add_argument("--atol", type=float, default=1e-10, help="absolute tolerance (1e-10)")
     p.add_argument("--kp", help="PD stiffness on the actuated joints (one or per actuator)")
@@ -122,7 +127,7 @@ def run(args) -> int:
     )
     print(
         f"replay of {args.run} ({len(result.t)} nodes, {grid}, "
-        f"{args.method}, rtol {args.rtol:g}, u piecewise linear)"
+        f"{_methods(replays)}, rtol {args.rtol:g}, u piecewise linear)"
     )
     print(_open_loop_line(replays["feedforward"].stats["open_loop"], args.lqr))
     for name, r in replays.items():
@@ -135,6 +140,17 @@ def run(args) -> int:
             )
     print("wrote " + ", ".join(str(p) for p in written))
     return 0
+
+
+def _methods(replays: dict) -> str:
+    """The integrators the replays ran with, e.g. ``DOP853; Radau for feedforward+pd``."""
+    used = {name: r.stats["integrator"]["method"] for name, r in replays.items()}
+    first = used["feedforward"]
+    others: dict[str, list[str]] = {}
+    for name, m in used.items():
+        if m != first:
+            others.setdefault(m, []).append(name)
+    return "; ".join([first] + [f"{m} for {', '.join(names)} (stiff)" for m, names in others.items()])
 
 
 def _open_loop_line(ol: dict, lqr: bool) -> str:
