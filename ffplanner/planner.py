@@ -8,8 +8,16 @@ from dataclasses import replace
 
 import numpy as np
 
-from ffplanner.analysis.accuracy import AccuracyOptions, Level, estimate, oscillations, report
+from ffplanner.analysis.accuracy import AccuracyOptions, Estimate, Level, estimate, oscillations, report
 from ffplanner.analysis.refine import MIN_SPLIT, fitted_rates, grid_from_steps, refined_grid
+from ffplanner.analysis.refine_reasons import (
+    RESOLVED,
+    cap_reason,
+    failed_level_reason,
+    fastest_mode,
+    given_grid_note,
+    unresolved_reason,
+)
 from ffplanner.errors import ConfigError
 from ffplanner.model.absolute import AbsoluteSystem
 from ffplanner.problem.limits import violation
@@ -26,9 +34,8 @@ from ffplanner.transcription.warm import WarmStart
 _log = logging.getLogger(__name__)
 
 # SQP outcomes after which a finer grid is tried when the controls oscillate or the
-# steps are too long for the fastest zero-dynamics mode (h ω > _RESOLVED)
+# steps are too long for the fastest zero-dynamics mode (h ω > RESOLVED)
 _RETRY = (Status.MAX_ITERATIONS, Status.LINE_SEARCH_FAILED)
-_RESOLVED = 0.5
 
 
 def build(problem: Problem, options: TranscriptionOptions | None = None) -> NLP:
@@ -222,6 +229,9 @@ def plan(
     advice = None
     # the last level whose plan was an artefact: its estimate gives refine.fitted_rates
     previous: tuple[np.ndarray, object] | None = None
+    # the last converged, non-oscillating plan above the tolerance: what a refined level
+    # that fails returns (unresolved), rather than the failed iterate
+    coarser: tuple[Result, Estimate, float] | None = None
     while True:
         if level_callback is not None:
             hz = problem.reference.horizon
@@ -242,18 +252,18 @@ def plan(
             # whose controls zig-zag: a finer grid is the cure, as for a converged one
             _, osc = oscillations(result.t, result.u, list(model_system.actuated), accuracy.zigzag_limit)
             new_t = grid_from_steps(result.t, np.diff(result.t) / 2)
-            fast = _fastest_mode(advice) * float(np.diff(result.t).max()) > _RESOLVED
+            fast = fastest_mode(advice) * float(np.diff(result.t).max()) > RESOLVED
             if (
                 accuracy.refine
                 and (osc or fast)
                 and result.status in _RETRY
-                and _cap(accuracy, len(levels), len(new_t), time.perf_counter() - t_start) is None
+                and cap_reason(accuracy, len(levels), len(new_t), time.perf_counter() - t_start) is None
             ):
                 cause = (
                     f"controls that oscillate from node to node ({', '.join(o.actuator for o in osc)})"
                     if osc
                     else f"steps longer than the fastest zero-dynamics mode "
-                    f"({_fastest_mode(advice):.3g} 1/s) resolves"
+                    f"({fastest_mode(advice):.3g} 1/s) resolves"
                 )
                 _log.warning(
                     "the SQP stopped (%s) at N = %d with %s: refining the grid to N = %d",
@@ -269,7 +279,20 @@ def plan(
                 warm = None
                 continue
             result.info.refinement_levels = [vars(lv) for lv in levels]
-            return result
+            if coarser is None:
+                return result
+            kept, kept_est, kept_err = coarser
+            why_kept = failed_level_reason(
+                nlp.N, result.status.value, result.iterations, len(kept.t), kept_err, accuracy, advice
+            )
+            _log.warning("%s", why_kept)
+            kept.status = Status.UNRESOLVED
+            kept.info.refinement_levels = result.info.refinement_levels
+            kept.accuracy = report(
+                kept_est, kept.t, accuracy.tolerance, nodes_initial, levels, why_kept, accuracy.zigzag_limit
+            )
+            kept.timings["refinement_time_s"] = time.perf_counter() - t_start
+            return kept
         est = _estimate(model_system, result, accuracy)
         err = max(est.estimated_output_error.values(), default=0.0)
         levels.append(
@@ -278,17 +301,18 @@ def plan(
         elapsed = time.perf_counter() - t_start
         reason: str | None = None
         if not accuracy.refine:
-            reason = _given_grid_note(est, err, accuracy.zigzag_limit)
+            reason = given_grid_note(est, err, accuracy.zigzag_limit)
         elif err > accuracy.tolerance or est.oscillations:
             new_t = _next_grid(result.t, result.u, est, err, accuracy)
-            why = _cap(accuracy, len(levels), len(new_t), elapsed)
+            why = cap_reason(accuracy, len(levels), len(new_t), elapsed)
             if why is None:
                 previous = (result.t, est) if est.oscillations else None
+                coarser = coarser if est.oscillations else (result, est, err)
                 problem = problem.with_grid(new_t)
                 # an oscillating plan is an artefact: no start for the finer grid
                 warm = None if est.oscillations else WarmStart.from_iterate(nlp, x)
                 continue
-            reason = _unresolved_reason(est, err, accuracy, why, model_system, advice, problem.rest)
+            reason = unresolved_reason(est, err, accuracy, why, model_system, advice, problem.rest)
             result.status = Status.UNRESOLVED
         elif len(levels) > 1:
             result, est = _optimized(
@@ -432,67 +456,4 @@ def _next_grid(t, u, est, err: float, acc: AccuracyOptions) -> np.ndarray:
         return grid_from_steps(t, np.diff(t) / 2)
     return refined_grid(
         t, est.contributions, est.output_slices, acc.tolerance, uniform=acc.refinement == "uniform"
-    )
-
-
-def _cap(acc: AccuracyOptions, levels: int, nodes: int, elapsed: float) -> str | None:
-    if levels >= acc.max_levels:
-        return f"{levels} refinement levels (accuracy.max_levels)"
-    if nodes > acc.max_nodes:
-        return f"the next grid would have {nodes} nodes (accuracy.max_nodes = {acc.max_nodes})"
-    if elapsed > acc.max_time_s:
-        return f"{elapsed:.0f} s spent (accuracy.max_time_s = {acc.max_time_s:g} s)"
-    return None
-
-
-def _fastest_mode(advice) -> float:
-    """The largest |eigenvalue| of the zero dynamics at the start and the end [1/s] (0 when
-    the horizon advice is not defined for the system)."""
-    if not advice:
-        return 0.0
-    rates = [
-        abs(complex(*ev)) for key in ("eigenvalues_start", "eigenvalues_end") for ev in advice.get(key, [])
-    ]
-    return max(rates, default=0.0)
-
-
-def _fast_mode_step(advice) -> str:
-    """What step the fastest zero-dynamics mode needs (h ω ≤ 0.5), from the horizon advice."""
-    w = _fastest_mode(advice)
-    if not w:
-        return ""
-    return f"; the fastest zero-dynamics mode ({w:.3g} 1/s) needs steps h <= {_RESOLVED / w:.3g} s"
-
-
-def _unresolved_reason(est, err, acc, why, system, advice, rest=None) -> str:
-    parts = [f"refinement stopped at {why}"]
-    if err > acc.tolerance:
-        out = max(est.estimated_output_error, key=est.estimated_output_error.get)
-        k, tk = est.worst[out]
-        parts.append(
-            f"the estimated output error of '{out}' is {err:.3g} > tolerance "
-            f"{acc.tolerance:g} (worst at node {k}, t = {tk:.4f} s)"
-        )
-        if k <= 1 and rest is not None and rest.start:
-            # measured on light arms (docs/any-urdf.md): v_1 = 0 leaves the first
-            # accelerations to the generalized-alpha start mode, which no grid resolves
-            parts.append(
-                "the error sits at the first interval, where 'rest.start' leaves the first "
-                "accelerations to the generalized-alpha start mode: drop 'rest.end' if set "
-                "(nearly singular on a decaying zero dynamics), else 'rest.start'"
-            )
-    for o in est.oscillations:
-        parts.append(f"control '{o.actuator}' oscillates from node to node ({o.describe(acc.zigzag_limit)})")
-    return "; ".join(parts) + _fast_mode_step(advice)
-
-
-def _given_grid_note(est, err: float, limit: float) -> str | None:
-    """With the grid fixed by the user (tolerance 0) oscillation is reported, loudly,
-    with its figures, but the status stays the SQP's."""
-    if not est.oscillations:
-        return None
-    return "; ".join(
-        f"control '{o.actuator}' oscillates from node to node on the given grid "
-        f"({o.describe(limit)}); the estimated output error is {err:.3g}: refine the grid (--tol)"
-        for o in est.oscillations
     )

@@ -28,7 +28,9 @@ def _reduced_curvatures(task) -> np.ndarray:
     E = np.zeros((n + nlp.n_eq, r + 4))
     E[:n] = np.random.default_rng(0).standard_normal((n, r + 4))
     U = np.linalg.svd(kkt.apply_inverse(E)[:n], full_matrices=False)[0][:, :r]
-    assert np.abs(J @ U).max() < 1e-6  # a basis of the null space
+    # a basis of the null space, to the precision the KKT inverse has: without the term it
+    # is nearly singular (|J U| / |J| measured 2e-8 without it, 2e-12 with it)
+    assert np.abs(J @ U).max() < 1e-7 * np.abs(J).max()
     return np.linalg.eigvalsh(U.T @ (H @ U))
 
 

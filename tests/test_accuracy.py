@@ -14,6 +14,7 @@ from ffplanner.analysis.refine import grid_from_steps, refined_grid
 from ffplanner.analysis.replay import ReplayOptions, replay
 from ffplanner.cli import main
 from ffplanner.errors import ConfigError
+from ffplanner.solvers import sqp
 from ffplanner.solvers.sqp import Status
 
 
@@ -88,6 +89,30 @@ def test_capped_refinement_is_unresolved(tmp_path):
     assert code == 1 and not out.exists()
     summary = (tmp_path / "run.failed" / "summary.json").read_text()
     assert '"unresolved"' in summary
+
+
+def test_a_failed_refined_level_returns_the_coarser_plan_unresolved(monkeypatch):
+    """The SQP of every level after the first is cut to one iteration (a refined level that
+    stalls): the result is the first level's converged plan, marked unresolved, with a
+    reason that names the failed level, and the failed solve in the levels."""
+    real = sqp.solve
+    calls = []
+
+    def second_fails(nlp, x0, options=None, callback=None):
+        calls.append(nlp.N)
+        if len(calls) > 1:
+            options = replace(options or sqp.SQPOptions(), max_iterations=1)
+        return real(nlp, x0, options, callback=callback)
+
+    monkeypatch.setattr(sqp, "solve", second_fails)
+    r = ffplanner.plan(serial_task(nodes=60, tol=1e-4))
+    assert len(calls) >= 2 and calls[-1] > calls[0] == 60
+    assert r.status is Status.UNRESOLVED and not r.converged
+    assert len(r.t) == 60 and r.residuals["max_dynamics_residual"] < 1e-6
+    acc = r.accuracy
+    assert [lv.status for lv in acc.levels] == ["converged"] + ["max_iterations"] * (len(calls) - 1)
+    assert max(acc.estimated_output_error.values()) > 1e-4
+    assert f"refined level of {calls[-1]} nodes stopped (max_iterations" in acc.reason
 
 
 def test_tol_zero_keeps_the_grid_and_reports_oscillation():

@@ -64,9 +64,11 @@ from ffplanner.analysis import linearization as lz
 from ffplanner.analysis.lqr import LQRWeights, tracking_gains
 from ffplanner.analysis.replay_files import (
     ReplayTrace,
+    check_consistency,
     check_gains,
     deviation_stats,
     gains,
+    minimal_view,
     plot_replays,
     system_for_run,
     write_replay,
@@ -96,9 +98,10 @@ _log = logging.getLogger(__name__)
 
 METHODS = ("auto", "DOP853", "Radau", "RK45", "LSODA", "BDF")
 
-#: ``method="auto"`` integrates with Radau (implicit) where one step of the interval is
-#: this far outside the explicit DOP853's stability region, ``h ρ(A − B G)``: PD gains
-#: of 100 N m/rad on a light arm's joints make ``h ρ`` 10⁴, where DOP853 takes 50× as long
+#: ``method="auto"`` integrates with Radau (implicit) where the step times the spectral
+#: radius of the linearized loop, ``h ρ(A − B G)``, exceeds this (DOP853's stability
+#: region reaches about 6): PD of kp 100, kd 20 on a light arm's joints makes it 10⁴, and
+#: DOP853 then takes 50× as long as Radau
 STIFF_STEP = 50.0
 
 
@@ -209,92 +212,6 @@ def _feedback_gains(system: System, kp: np.ndarray, kd: np.ndarray, lqr_gains) -
     sel[np.arange(nu), system.actuated_v] = 1.0
     G = np.hstack([kp[:, None] * sel, kd[:, None] * sel])
     return G if lqr_gains is None else G + lqr_gains
-
-
-def check_consistency(system: System, result: Result, tol: float = 1e-6) -> float:
-    """Check that ``system`` reproduces the planned dynamics at the nodes.
-
-    Returns the max dynamics residual [N or N m] scaled by ``1 + max|A u|``.
-
-    Raises:
-        ConfigError: the names or sizes differ from the run, or the residual exceeds
-            ``tol`` (the run was planned with other system data, or did not converge).
-    """
-    if system.joint_names != list(result.joint_names):
-        raise ConfigError(
-            f"the system's joints {system.joint_names} are not the run's {list(result.joint_names)}",
-            field="system",
-            expected="the system the run was planned with",
-        )
-    if list(system.actuated) != list(result.actuator_names):
-        raise ConfigError(
-            f"the system's actuators {system.actuated} are not the run's {list(result.actuator_names)}",
-            field="system",
-            expected="the system the run was planned with",
-        )
-    if system.output_labels() != list(result.output_names):
-        raise ConfigError(
-            f"the system's outputs {system.output_labels()} are not the run's {list(result.output_names)}",
-            field="system",
-            expected="the system the run was planned with",
-        )
-    res = np.array(
-        [system.dynamics(result.q[k], result.v[k], result.qdd[k], result.u[k]) for k in range(len(result.t))]
-    )
-    if system.nlam:
-        for k in range(len(result.t)):
-            res[k] += system.closure(result.q[k])[1].T @ result.lam[k]
-    scale = 1.0 + float(np.abs(result.u).max())
-    worst = float(np.abs(res).max()) / scale
-    if worst > tol:
-        k = int(np.unravel_index(np.argmax(np.abs(res)), res.shape)[0])
-        raise ConfigError(
-            f"the system does not reproduce the planned dynamics: residual {worst:.3e} "
-            f"(relative) at node {k}, t = {result.t[k]:.4f} s; the run was planned with other "
-            "stiffness/damping/model data or did not converge",
-            field="system",
-            expected="the system (and sweep overrides) the run was planned with",
-        )
-    return worst
-
-
-def minimal_view(result: Result, system: System) -> tuple[Result, bool]:
-    """An absolute-coordinate run seen in the minimal coordinates of ``system``.
-
-    The absolute formulation keeps every joint coordinate first in ``q``, so the
-    minimal state is ``q[:, :nq]``, ``v[:, :nv]`` (see :mod:`ffplanner.model.absolute`). The
-    replay then runs on the minimal tree with Pinocchio's ABA: a fully independent
-    model. Returns ``(result, False)`` unchanged for a minimal-coordinate run.
-
-    Raises:
-        ConfigError: the run's coordinates do not fit ``system``.
-    """
-    if result.q.shape[1] == system.nq and result.v.shape[1] == system.nv:
-        return result, False
-    if (
-        result.info.formulation != "absolute"
-        or result.q.shape[1] < system.nq
-        or list(result.joint_names) != system.joint_names
-    ):
-        raise ConfigError(
-            f"the run has {result.q.shape[1]} coordinates, the system {system.nq}",
-            field="system",
-            expected="the system the run was planned with",
-        )
-    from dataclasses import replace
-
-    nq, nv = system.nq, system.nv
-    n = len(result.t)
-    return replace(
-        result,
-        q=result.q[:, :nq].copy(),
-        v=result.v[:, :nv].copy(),
-        qdd=result.qdd[:, :nv].copy(),
-        a=result.a[:, :nv].copy(),
-        lam=np.zeros((n, 0)),
-        coordinate_names=system.coordinate_names,
-        passive_index=[int(i) for i in system.passive_v],
-    ), True
 
 
 def replay(

@@ -1,4 +1,5 @@
-"""Run folders of the replay: which system a run was planned with, and the files the
+"""Run folders of the replay: which system a run was planned with (and whether it
+reproduces the run: :func:`check_consistency`, :func:`minimal_view`), and the files the
 replay adds (``replay.json``, ``replay.png``); the replay itself is
 :mod:`ffplanner.analysis.replay`."""
 
@@ -8,12 +9,15 @@ import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from ffplanner.errors import ConfigError, UnknownNameError
 from ffplanner.model.system import System
+
+if TYPE_CHECKING:  # result imports the accuracy estimate, which uses the replay
+    from ffplanner.run.result import Result
 
 
 @dataclass
@@ -229,3 +233,89 @@ def plot_replays(replays: Mapping[str, ReplayLike], path: str | Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110, format="png")
     plt.close(fig)
+
+
+def check_consistency(system: System, result: Result, tol: float = 1e-6) -> float:
+    """Check that ``system`` reproduces the planned dynamics at the nodes.
+
+    Returns the max dynamics residual [N or N m] scaled by ``1 + max|A u|``.
+
+    Raises:
+        ConfigError: the names or sizes differ from the run, or the residual exceeds
+            ``tol`` (the run was planned with other system data, or did not converge).
+    """
+    if system.joint_names != list(result.joint_names):
+        raise ConfigError(
+            f"the system's joints {system.joint_names} are not the run's {list(result.joint_names)}",
+            field="system",
+            expected="the system the run was planned with",
+        )
+    if list(system.actuated) != list(result.actuator_names):
+        raise ConfigError(
+            f"the system's actuators {system.actuated} are not the run's {list(result.actuator_names)}",
+            field="system",
+            expected="the system the run was planned with",
+        )
+    if system.output_labels() != list(result.output_names):
+        raise ConfigError(
+            f"the system's outputs {system.output_labels()} are not the run's {list(result.output_names)}",
+            field="system",
+            expected="the system the run was planned with",
+        )
+    res = np.array(
+        [system.dynamics(result.q[k], result.v[k], result.qdd[k], result.u[k]) for k in range(len(result.t))]
+    )
+    if system.nlam:
+        for k in range(len(result.t)):
+            res[k] += system.closure(result.q[k])[1].T @ result.lam[k]
+    scale = 1.0 + float(np.abs(result.u).max())
+    worst = float(np.abs(res).max()) / scale
+    if worst > tol:
+        k = int(np.unravel_index(np.argmax(np.abs(res)), res.shape)[0])
+        raise ConfigError(
+            f"the system does not reproduce the planned dynamics: residual {worst:.3e} "
+            f"(relative) at node {k}, t = {result.t[k]:.4f} s; the run was planned with other "
+            "stiffness/damping/model data or did not converge",
+            field="system",
+            expected="the system (and sweep overrides) the run was planned with",
+        )
+    return worst
+
+
+def minimal_view(result: Result, system: System) -> tuple[Result, bool]:
+    """An absolute-coordinate run seen in the minimal coordinates of ``system``.
+
+    The absolute formulation keeps every joint coordinate first in ``q``, so the
+    minimal state is ``q[:, :nq]``, ``v[:, :nv]`` (see :mod:`ffplanner.model.absolute`). The
+    replay then runs on the minimal tree with Pinocchio's ABA: a fully independent
+    model. Returns ``(result, False)`` unchanged for a minimal-coordinate run.
+
+    Raises:
+        ConfigError: the run's coordinates do not fit ``system``.
+    """
+    if result.q.shape[1] == system.nq and result.v.shape[1] == system.nv:
+        return result, False
+    if (
+        result.info.formulation != "absolute"
+        or result.q.shape[1] < system.nq
+        or list(result.joint_names) != system.joint_names
+    ):
+        raise ConfigError(
+            f"the run has {result.q.shape[1]} coordinates, the system {system.nq}",
+            field="system",
+            expected="the system the run was planned with",
+        )
+    from dataclasses import replace
+
+    nq, nv = system.nq, system.nv
+    n = len(result.t)
+    return replace(
+        result,
+        q=result.q[:, :nq].copy(),
+        v=result.v[:, :nv].copy(),
+        qdd=result.qdd[:, :nv].copy(),
+        a=result.a[:, :nv].copy(),
+        lam=np.zeros((n, 0)),
+        coordinate_names=system.coordinate_names,
+        passive_index=[int(i) for i in system.passive_v],
+    ), True

@@ -1,0 +1,83 @@
+"""Why a refinement stopped, in words a user can act on: the caps, the fast zero-dynamics
+mode's step, the output and node where the estimate is above the tolerance, the
+oscillating controls, and the refined level whose solve failed (docs/accuracy.md)."""
+
+from __future__ import annotations
+
+from ffplanner.analysis.accuracy import AccuracyOptions
+
+#: steps resolve a zero-dynamics mode of rate ω when h ω <= this
+RESOLVED = 0.5
+
+
+def cap_reason(acc: AccuracyOptions, levels: int, nodes: int, elapsed: float) -> str | None:
+    if levels >= acc.max_levels:
+        return f"{levels} refinement levels (accuracy.max_levels)"
+    if nodes > acc.max_nodes:
+        return f"the next grid would have {nodes} nodes (accuracy.max_nodes = {acc.max_nodes})"
+    if elapsed > acc.max_time_s:
+        return f"{elapsed:.0f} s spent (accuracy.max_time_s = {acc.max_time_s:g} s)"
+    return None
+
+
+def fastest_mode(advice) -> float:
+    """The largest |eigenvalue| of the zero dynamics at the start and the end [1/s] (0 when
+    the horizon advice is not defined for the system)."""
+    if not advice:
+        return 0.0
+    rates = [
+        abs(complex(*ev)) for key in ("eigenvalues_start", "eigenvalues_end") for ev in advice.get(key, [])
+    ]
+    return max(rates, default=0.0)
+
+
+def fast_mode_step(advice) -> str:
+    """What step the fastest zero-dynamics mode needs (h ω ≤ 0.5), from the horizon advice."""
+    w = fastest_mode(advice)
+    if not w:
+        return ""
+    return f"; the fastest zero-dynamics mode ({w:.3g} 1/s) needs steps h <= {RESOLVED / w:.3g} s"
+
+
+def unresolved_reason(est, err, acc, why, system, advice, rest=None) -> str:
+    parts = [f"refinement stopped at {why}"]
+    if err > acc.tolerance:
+        out = max(est.estimated_output_error, key=est.estimated_output_error.get)
+        k, tk = est.worst[out]
+        parts.append(
+            f"the estimated output error of '{out}' is {err:.3g} > tolerance "
+            f"{acc.tolerance:g} (worst at node {k}, t = {tk:.4f} s)"
+        )
+        if k <= 1 and rest is not None and rest.start:
+            # measured on light arms (docs/any-urdf.md): v_1 = 0 leaves the first
+            # accelerations to the generalized-alpha start mode, which no grid resolves
+            parts.append(
+                "the error sits at the first interval, where 'rest.start' leaves the first "
+                "accelerations to the generalized-alpha start mode: drop 'rest.end' if set "
+                "(nearly singular on a decaying zero dynamics), else 'rest.start'"
+            )
+    for o in est.oscillations:
+        parts.append(f"control '{o.actuator}' oscillates from node to node ({o.describe(acc.zigzag_limit)})")
+    return "; ".join(parts) + fast_mode_step(advice)
+
+
+def given_grid_note(est, err: float, limit: float) -> str | None:
+    """With the grid fixed by the user (tolerance 0) oscillation is reported, loudly,
+    with its figures, but the status stays the SQP's."""
+    if not est.oscillations:
+        return None
+    return "; ".join(
+        f"control '{o.actuator}' oscillates from node to node on the given grid "
+        f"({o.describe(limit)}); the estimated output error is {err:.3g}: refine the grid (--tol)"
+        for o in est.oscillations
+    )
+
+
+def failed_level_reason(nodes: int, status: str, iterations: int, kept: int, err: float, acc, advice) -> str:
+    """Why the plan of a coarser level is returned: the refined level of ``nodes`` nodes
+    stopped with ``status``; ``kept`` nodes and estimate ``err`` are the plan's."""
+    return (
+        f"the refined level of {nodes} nodes stopped ({status} after {iterations} SQP "
+        f"iterations); the plan is the last converged level's ({kept} nodes), whose "
+        f"estimated output error {err:.3g} is above the tolerance {acc.tolerance:g}" + fast_mode_step(advice)
+    )
