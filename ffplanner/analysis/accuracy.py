@@ -24,9 +24,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import pinocchio as pin
 
 from ffplanner.analysis.accuracy_report import AccuracyReport, Level
+from ffplanner.analysis.defects import defects
 from ffplanner.analysis.linearization import (
     discretize,
     is_unstable,
@@ -37,13 +37,8 @@ from ffplanner.analysis.linearization import (
 from ffplanner.analysis.lqr import default_weights, tvlqr
 from ffplanner.analysis.refine import burst, zigzag
 from ffplanner.errors import ConfigError
-from ffplanner.model.dynamics import constrained_dynamics, forward_dynamics
 from ffplanner.model.system import System
 
-# RK4 sub-steps per interval are doubled until two successive answers agree to this
-# fraction of the defect (the integration error must not pollute the estimate)
-_SUBSTEP_RTOL = 1e-2
-_MAX_SUBSTEPS = 256
 # a control whose largest node-to-node zig-zag exceeds this multiple of the 95th
 # percentile of its |u| oscillates too, however few nodes it spans: the spurious
 # converged plans of the lightly damped chains (docs/accuracy.md, "Bursts") reach 17 to
@@ -175,86 +170,6 @@ class Estimate:
             "zigzag": dict(self.zigzag),
             "oscillations": [vars(o) for o in self.oscillations],
         }
-
-
-# --------------------------------------------------------------------- defects
-class _Dynamics:
-    """The model's true forward dynamics ``qdd = f(q, v, u)`` (ABA, or the constraint
-    dynamics with Baumgarte stabilization for closed loops)."""
-
-    def __init__(self, system: System) -> None:
-        self.system = system
-        self.data = system.model.createData()
-        self.closed = system.nlam > 0
-        # free-flyer and planar joints: their exponential map's Jacobian is not the identity
-        self.multi_dof_group = any(j.nv > 1 for j in system.model.joints[1:])
-
-    def __call__(self, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
-        if self.closed:
-            return constrained_dynamics(self.system, self.data, q, v, u)[0]
-        return forward_dynamics(self.system, self.data, q, v, u)
-
-
-def _interval(f: _Dynamics, q0, v0, u0, u1, h: float, m: int):
-    """RK4 with ``m`` sub-steps over one interval, in local coordinates ``q = q0 ⊕ δ``
-    on Lie groups. Returns the tangent displacement ``δ`` and the end velocity."""
-    model = f.system.model
-    euclid = f.system.is_euclidean
-    nv = f.system.nv
-
-    def rhs(s, d, v):
-        q = q0 + d if euclid else pin.integrate(model, q0, d)
-        u = u0 + s * (u1 - u0)
-        a = f(q, v, u)
-        if not f.multi_dof_group:  # 1-DOF joints: the tangent coordinates integrate v
-            return v, a
-        Jd = pin.dIntegrate(model, q0, d, pin.ARG1)
-        return np.linalg.solve(Jd, v), a
-
-    d = np.zeros(nv)
-    v = np.array(v0, dtype=float)
-    dt = h / m
-    for i in range(m):
-        s0 = i / m
-        k1 = rhs(s0, d, v)
-        k2 = rhs(s0 + 0.5 / m, d + 0.5 * dt * k1[0], v + 0.5 * dt * k1[1])
-        k3 = rhs(s0 + 0.5 / m, d + 0.5 * dt * k2[0], v + 0.5 * dt * k2[1])
-        k4 = rhs(s0 + 1.0 / m, d + dt * k3[0], v + dt * k3[1])
-        d = d + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-        v = v + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-    return d, v
-
-
-def defects(system: System, t: np.ndarray, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Per-interval defects ``δ_k = (q̃_{k+1} ⊖ q_{k+1}, ṽ_{k+1} − v_{k+1})`` (N-1, 2 nv)
-    [m or rad, m/s or rad/s]: the true dynamics from the planned state at ``t_k`` under
-    the planned (piecewise linear) controls, against the planned state at ``t_{k+1}``."""
-    f = _Dynamics(system)
-    model = system.model
-    nv = system.nv
-    N = len(t)
-    out = np.empty((N - 1, 2 * nv))
-    m = 2
-    for k in range(N - 1):
-        h = float(t[k + 1] - t[k])
-        planned_d = q[k + 1] - q[k] if system.is_euclidean else pin.difference(model, q[k], q[k + 1])
-        prev = None
-        while True:
-            d, vend = _interval(f, q[k], v[k], u[k], u[k + 1], h, m)
-            cur = np.concatenate([d - planned_d, vend - v[k + 1]])
-            if prev is not None:
-                tol = _SUBSTEP_RTOL * np.abs(cur) + 1e-14 * (
-                    1 + np.abs(np.concatenate([planned_d, v[k + 1]]))
-                )
-                if np.all(np.abs(cur - prev) <= tol):
-                    break
-                if m >= _MAX_SUBSTEPS:
-                    break
-            prev = cur
-            m *= 2
-        out[k] = cur
-        m = max(2, m // 2)  # the next interval starts near this one's need
-    return out
 
 
 # ------------------------------------------------------------------- zig-zag

@@ -277,7 +277,7 @@ def open_loop_growth(lin: Linearization) -> tuple[float, float]:
     eigenvalues that the time variation undoes); :func:`transition_growth` measures
     what the flow does.
     """
-    rates = np.array([np.linalg.eigvals(a).real.max() for a in lin.A])
+    rates = np.linalg.eigvals(lin.A).real.max(axis=1)
     k = int(np.argmax(rates))
     return float(rates[k]), float(lin.t[k])
 
