@@ -20,10 +20,9 @@ from ffplanner.analysis.refine_reasons import (
 )
 from ffplanner.errors import ConfigError
 from ffplanner.model.absolute import AbsoluteSystem
-from ffplanner.problem.limits import violation
 from ffplanner.problem.task import Problem, Task
+from ffplanner.run.packaging import make_result
 from ffplanner.run.result import Result
-from ffplanner.run.run_info import RunInfo, SolverRecord, package_versions
 from ffplanner.solvers import sqp
 from ffplanner.solvers.sqp import SQPOptions, Status
 from ffplanner.solvers.threads import single_threaded
@@ -41,129 +40,6 @@ _RETRY = (Status.MAX_ITERATIONS, Status.LINE_SEARCH_FAILED)
 def build(problem: Problem, options: TranscriptionOptions | None = None) -> NLP:
     """The inspectable sparse NLP of ``problem`` (see :class:`ffplanner.transcription.nlp.NLP`)."""
     return transcribe(problem, options)
-
-
-def make_result(nlp: NLP, res: sqp.SQPResult, setup_time: float) -> Result:
-    """Package an SQP result with residual checks computed from the final iterate."""
-    if nlp.n_in:
-        from ffplanner.problem.limits import worst_bound
-
-        worst = worst_bound(nlp.inequalities, res.x, nlp.t)
-        if worst is not None:
-            _log.warning("status %s: %s", res.status.value, worst)
-    system = nlp.system
-    z = nlp.split(res.x)
-    # one evaluation (own buffers) gives the residuals and the outputs y(q_k) of all nodes
-    data = nlp.create_data()
-    c = nlp.evaluate(res.x, jacobian=False, data=data)[0]
-    y = data.Y.copy()
-    servo = np.abs(y - nlp.y_des)
-    residuals = {
-        "max_servo_error": float(servo.max()),
-        "max_dynamics_residual": float(np.abs(c[nlp.row["dyn"]]).max()),
-        "max_integration_residual": float(np.abs(c[nlp.row["ga"]]).max()),
-        **(
-            {"max_servo_velocity_error": float(np.abs(c[nlp.row["servo_v"]]).max())}
-            if "servo_v" in nlp.row
-            else {}
-        ),
-        "max_constraint_violation": float(np.abs(c).max()),
-        "stationarity": float(res.stationarity),
-        "max_bound_violation": violation(nlp.inequalities, res.x),  # 0 without limits
-    }
-    for o in system.outputs:
-        residuals[f"max_servo_error_{o.name}"] = float(servo[:, system.output_slice(o.name)].max())
-    s = nlp.options.scheme
-    absolute = isinstance(system, AbsoluteSystem)
-    info = RunInfo(
-        nodes=nlp.N,
-        rho_inf=s.rho_inf,
-        h=nlp.h,
-        h_min=float(nlp.hk.min()),
-        h_max=float(nlp.hk.max()),
-        T=float(nlp.t[-1]),
-        pre=nlp.horizon.pre,
-        motion=nlp.horizon.motion,
-        post=nlp.horizon.post,
-        formulation="absolute" if absolute else "minimal",
-        minimal_nq=system.minimal.nq if absolute else system.nq,
-        # absolute coordinates: body (x, y) are centres of mass (the viewer needs it)
-        body_origin="com" if absolute else None,
-        system=system.name,
-        problem=nlp.problem.name,
-        objective_regularized=nlp.objective(res.x, regularized=True),
-        control_regularization=nlp.options.control_regularization,
-        consistent_start=nlp.options.consistent_start,
-        hessian=nlp.options.hessian,
-        stabilized=nlp.options.stabilized,
-        max_abs_ggl_multiplier=(float(np.abs(z["ggl"]).max(initial=0.0)) if nlp.options.stabilized else None),
-        max_abs_u=np.abs(z["u"]).max(axis=0).tolist(),
-        zero_dynamics=(nlp.horizon_advice.as_dict() if nlp.horizon_advice is not None else None),
-        urdf=system.urdf,
-        package_dirs=list(system.package_dirs),
-        system_file=None if system.source is None else str(system.source),
-        output_frames={o.name: o.frame for o in system.outputs},
-        plane=system.plane,
-        versions=package_versions(),
-        # which strategies the SQP ran (its termination test, Hessian switches, ...)
-        solver=SolverRecord(
-            termination=res.termination,
-            hessian=res.hessian,
-            strategy=res.strategy,
-            hessian_switch_iteration=res.hessian_switch_iteration,
-            switches=[list(sw) for sw in res.switches],
-            strategy_trials=res.strategy_trials,
-            soc_steps=res.soc_steps,
-            soc_trials=res.soc_trials,
-            regularized_qps=res.regularized_qps,
-            max_regularization=res.max_regularization,
-            damped_steps=res.damped_steps,
-            max_damping=res.max_damping,
-            scaled_constraint_violation=(
-                res.scaled_constraint_violation if np.isfinite(res.scaled_constraint_violation) else None
-            ),
-        ),
-    )
-    timings = {
-        "solve_time_s": res.solve_time_s,
-        "setup_time_s": setup_time,
-        "qp_time_s": res.qp_time_s,
-        "eval_time_s": res.eval_time_s,
-    }
-    # "β": the elastic passive joints (spring or damper); on closed loops the other passive
-    # joints (prismatic legs, plate revolutes) are just kinematics
-    beta = [
-        (p, i)
-        for p, i in zip(system.passive, system.passive_v, strict=True)
-        if p.stiffness > 0 or p.damping > 0
-    ] or list(zip(system.passive, system.passive_v, strict=True))
-    if not system.is_euclidean:  # β on the manifold: the tangent displacement from rest
-        disp = np.array([system.elastic_displacement(q) for q in z["q"]])
-        info.beta = disp[:, [int(i) for _, i in beta]].tolist()
-    return Result(
-        t=nlp.t.copy(),
-        q=z["q"].copy(),
-        v=z["v"].copy(),
-        qdd=z["qdd"].copy(),
-        a=z["a"].copy(),
-        lam=z["lam"].copy(),
-        u=z["u"].copy(),
-        y=y,
-        y_des=nlp.y_des.copy(),
-        joint_names=system.joint_names,
-        coordinate_names=system.coordinate_names,
-        actuator_names=list(system.actuated),
-        output_names=system.output_labels(),
-        passive_names=[p.name for p, _ in beta],
-        passive_index=[int(i) for _, i in beta],
-        status=res.status,
-        iterations=res.iterations,
-        objective=nlp.objective(res.x, regularized=False),
-        history=res.history,
-        timings=timings,
-        residuals=residuals,
-        info=info,
-    )
 
 
 def formulate(problem: Problem, formulation: str = "minimal") -> Problem:
@@ -352,8 +228,19 @@ def _estimate(system, result: Result, acc: AccuracyOptions):
     return est
 
 
+# a cold start on a grid of more than _SEQUENCE_NODES nodes whose longest step times the
+# fastest zero-dynamics mode exceeds _SEQUENCE_STIFF is solved on every _SEQUENCE_STRIDE-th
+# node first, and started from that plan (mesh sequencing): from the rigid guess the SQP
+# on such a grid wandered off to a stationary point 20 % above the optimum (docs/solver.md);
+# every fourth node was too coarse, its plan an artefact that oscillates
+_SEQUENCE_NODES = 600
+_SEQUENCE_STIFF = 0.25
+_SEQUENCE_STRIDE = 2
+
+
 def _solve_level(problem: Problem, options, solver, callback, warm: WarmStart | None, advice):
-    """Build, guess (the rigid guess, or the coarser plan interpolated), solve."""
+    """Build, guess (the rigid guess, the coarser plan interpolated, or for a stiff fine
+    grid the plan of a coarser sub-grid), solve."""
     t0 = time.perf_counter()
     nlp = build(problem, options)
     if warm is None:
@@ -366,6 +253,12 @@ def _solve_level(problem: Problem, options, solver, callback, warm: WarmStart | 
         from ffplanner.analysis.zero_dynamics import check_horizon
 
         nlp.horizon_advice = check_horizon(nlp, x0)
+    sequence: list[dict] = []
+    if warm is None and nlp.N > _SEQUENCE_NODES and nlp.horizon_advice is not None:
+        t = np.asarray(nlp.t)
+        stiff = fastest_mode(nlp.horizon_advice.as_dict()) * float(np.diff(t).max())
+        if stiff > _SEQUENCE_STIFF:
+            x0 = _sequenced_start(problem, options, solver, callback, nlp, x0, sequence)
     setup = time.perf_counter() - t0
     _log.info(
         "NLP: %d variables, %d equality rows, %d inequality rows; setup %.3f s",
@@ -375,7 +268,46 @@ def _solve_level(problem: Problem, options, solver, callback, warm: WarmStart | 
         setup,
     )
     res = sqp.solve(nlp, x0, solver, callback=callback)
-    return make_result(nlp, res, setup), nlp, res.x
+    result = make_result(nlp, res, setup)
+    if sequence:
+        result.info.continuation = sequence
+    return result, nlp, res.x
+
+
+def _sequenced_start(problem: Problem, options, solver, callback, nlp, x0, sequence: list[dict]):
+    """The start for ``nlp`` from the plan on every ``_SEQUENCE_STRIDE``-th node of its grid
+    (itself sequenced when still fine and stiff), or ``x0`` when that plan did not converge
+    or its controls oscillate; ``sequence`` gets one record per coarser solve."""
+    t = np.asarray(nlp.t)
+    coarse_t = (
+        t[::_SEQUENCE_STRIDE]
+        if (len(t) - 1) % _SEQUENCE_STRIDE == 0
+        else np.append(t[::_SEQUENCE_STRIDE], t[-1])
+    )
+    coarse, c_nlp, c_x = _solve_level(problem.with_grid(coarse_t), options, solver, callback, None, None)
+    sequence.extend(coarse.info.continuation or [])
+    _, osc = oscillations(coarse.t, coarse.u, list(c_nlp.system.actuated), AccuracyOptions().zigzag_limit)
+    usable = coarse.converged and not osc
+    sequence.append(
+        {
+            "nodes": len(coarse_t),
+            "iterations": coarse.iterations,
+            "status": coarse.status.value,
+            "oscillates": bool(osc),
+            "used": usable,
+            "solve_time_s": coarse.timings["solve_time_s"],
+        }
+    )
+    _log.info(
+        "sequenced start: %d nodes %s in %d iterations%s",
+        len(coarse_t),
+        coarse.status.value,
+        coarse.iterations,
+        "" if usable else " (not used: the rigid guess instead)",
+    )
+    if not usable:
+        return x0
+    return WarmStart.from_iterate(c_nlp, c_x).iterate(nlp)
 
 
 # an optimizing pass is solved only when it saves at least this fraction of the nodes,

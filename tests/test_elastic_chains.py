@@ -48,3 +48,21 @@ def test_non_uniform_refinement_needs_fewer_nodes_than_uniform(tmp_path):
         assert np.all(midpoint_zigzag(res.u) <= 0.15)
     assert fine.accuracy.grid == "non-uniform" and even.accuracy.grid == "uniform"
     assert len(fine.t) <= 0.9 * len(even.t), (len(fine.t), len(even.t))
+
+
+@pytest.mark.slow
+def test_a_fine_given_grid_reaches_the_optimum_of_a_coarser_one():
+    """The shipped 7-link chain on a given grid of 1600 nodes (``--tol 0``), cold: the
+    steps do not resolve its fastest zero-dynamics mode, so the planner starts it from
+    the plan on every second node (itself started so). The optimum agrees with the
+    800-node one, as two grids of a convergent scheme must, and starts near rest."""
+    from factories import ROOT
+
+    task = ffplanner.load_task(ROOT / "robots" / "chain7_elastic" / "task.yaml").override(tol=0)
+    fine = ffplanner.plan(task.override(nodes=1600))
+    ref = ffplanner.plan(task.override(nodes=800))
+    assert fine.converged and ref.converged
+    assert [c["nodes"] for c in fine.info.continuation] == [401, 801]
+    assert all(c["used"] for c in fine.info.continuation)
+    assert fine.objective == pytest.approx(ref.objective, rel=1e-3)
+    assert np.abs(fine.v[0]).max() < 10 * np.abs(ref.v[0]).max() + 1e-3

@@ -102,6 +102,8 @@ class RunInfo:
         solver: the SQP's strategies.
         beta: the passive joints' displacement from rest per node, where nq ≠ nv.
         refinement_levels: one record per grid refinement level.
+        continuation: one record per coarser solve that gave a fine grid's start (mesh
+            sequencing; nodes, iterations, status, oscillates, used, solve_time_s).
         extra: keys this version does not know (kept as read).
     """
 
@@ -140,6 +142,7 @@ class RunInfo:
     solver: SolverRecord | None = None
     beta: list[list[float]] | None = None
     refinement_levels: list[dict[str, Any]] | None = None
+    continuation: list[dict[str, Any]] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -197,6 +200,7 @@ _OMITTED_WHEN_NONE = frozenset(
         "closures",
         "beta",
         "refinement_levels",
+        "continuation",
     }
 )
 
@@ -312,7 +316,7 @@ _CHECKS = {
     **dict.fromkeys(["nodes", "minimal_nq"], _integer),
     **dict.fromkeys(["consistent_start", "stabilized"], _flag),
     **dict.fromkeys(["overrides", "zero_dynamics", "body_coordinates", "versions", "solver"], _mapping),
-    **dict.fromkeys(["closures", "refinement_levels"], _list),
+    **dict.fromkeys(["closures", "refinement_levels", "continuation"], _list),
     "package_dirs": _strings,
     "output_frames": _frames,
     "plane": _plane,
