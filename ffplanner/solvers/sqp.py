@@ -353,7 +353,8 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
             # first-order conditions to the tolerances (g + Jᵀy = −(H + δ I) d, whose
             # null-space part is the projected gradient whatever δ is)
             y, z = sol.y, (sol.z if n_in else z)
-            out.y, out.z = y, z
+            # the result's stationarity is the one of the multipliers it returns
+            out.y, out.z, out.stationarity = y, z, out.stationarity_qp
             status, term = Status.CONVERGED, "tolerance"
             break
         idle = idle + 1 if at_floor and not progress else 0
@@ -363,7 +364,7 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
         )
         if at_floor and idle >= opts.acceptable_iterations and not untried:
             y, z = sol.y, (sol.z if n_in else z)
-            out.y, out.z = y, z
+            out.y, out.z, out.stationarity = y, z, out.stationarity_qp
             status, term = Status.CONVERGED, "acceptable"
             break
         rho = max(rho, 1.1 * float(np.max(np.abs(sol.y), initial=0.0)) + 1e-8)
