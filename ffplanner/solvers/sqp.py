@@ -446,7 +446,7 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
         if best.accepted is None:
             if at_floor:
                 y, z = sol.y, (sol.z if n_in else z)
-                out.y, out.z = y, z
+                out.y, out.z, out.stationarity = y, z, out.stationarity_qp
                 status, term = Status.CONVERGED, "acceptable"
                 break
             if probe is not None:
