@@ -462,6 +462,8 @@ def mujoco_replay(
     )
     out.stats = _stats(system, out, Q, V, m)
     out.stats["steps"] = steps
+    # the same record as the Pinocchio replay's (which integrator ran)
+    out.stats["integrator"] = {"method": options.integrator, "max_step_s": options.timestep}
     out.stats["nodes"] = N
     out.stats["wall_time_s"] = time.perf_counter() - wall0
     if system.nlam:
