@@ -103,6 +103,7 @@ def plan(
         if accuracy.refine and warm.same_span(problem.reference.horizon.times):
             problem = problem.with_grid(warm.t)
     advice = None
+    horizon = None  # the zero-dynamics advice of the first level: the same on every grid
     # the last level whose plan was an artefact: its estimate gives refine.fitted_rates
     previous: tuple[np.ndarray, object] | None = None
     # the last converged, non-oscillating plan above the tolerance: what a refined level
@@ -112,8 +113,8 @@ def plan(
         if level_callback is not None:
             hz = problem.reference.horizon
             level_callback(len(levels), hz.nodes, bool(np.ptp(hz.steps) <= 1e-9 * hz.step))
-        result, nlp, x = _solve_level(problem, options, solver, callback, warm, advice)
-        advice = result.info.zero_dynamics
+        result, nlp, x = _solve_level(problem, options, solver, callback, warm, horizon)
+        advice, horizon = result.info.zero_dynamics, nlp.horizon_advice
         if not result.converged:
             levels.append(
                 Level(
@@ -238,13 +239,15 @@ _SEQUENCE_STIFF = 0.25
 _SEQUENCE_STRIDE = 2
 
 
-def _solve_level(problem: Problem, options, solver, callback, warm: WarmStart | None, advice):
+def _solve_level(problem: Problem, options, solver, callback, warm: WarmStart | None, horizon=None):
     """Build, guess (the rigid guess, the coarser plan interpolated, or for a stiff fine
-    grid the plan of a coarser sub-grid), solve."""
+    grid the plan of a coarser sub-grid), solve. ``horizon``: the zero-dynamics advice of
+    an earlier grid of the same task (computed, and warned about, once)."""
     t0 = time.perf_counter()
     nlp = build(problem, options)
     if warm is None:
         x0 = rigid_guess(nlp, problem.seed)
+        nlp.horizon_advice = horizon
     else:
         x0 = warm.iterate(nlp)
         nlp.horizon_advice = warm.advice
@@ -284,7 +287,9 @@ def _sequenced_start(problem: Problem, options, solver, callback, nlp, x0, seque
         if (len(t) - 1) % _SEQUENCE_STRIDE == 0
         else np.append(t[::_SEQUENCE_STRIDE], t[-1])
     )
-    coarse, c_nlp, c_x = _solve_level(problem.with_grid(coarse_t), options, solver, callback, None, None)
+    coarse, c_nlp, c_x = _solve_level(
+        problem.with_grid(coarse_t), options, solver, callback, None, nlp.horizon_advice
+    )
     sequence.extend(coarse.info.continuation or [])
     _, osc = oscillations(coarse.t, coarse.u, list(c_nlp.system.actuated), AccuracyOptions().zigzag_limit)
     usable = coarse.converged and not osc
