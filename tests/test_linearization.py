@@ -269,3 +269,19 @@ def test_bad_plan_arrays():
         linearize(s, q, v, np.zeros((3, 2)), np.arange(3.0))
     with pytest.raises(ConfigError, match="'q'"):
         linearize(s, q * np.nan, v, u, np.arange(3.0))
+
+
+def test_product_growth_across_the_batched_chunks():
+    """A growing and a decaying mode over 600 intervals (more than one batch of spectral
+    radii): the factor is the growing mode's e^{a T}, reached at the end; with decaying
+    modes only there is no growth (factor 1 at the start)."""
+    from ffplanner.analysis.linearization import product_growth
+
+    t = np.linspace(0.0, 2.0, 601)
+    h = np.diff(t)
+    phi = np.zeros((600, 2, 2))
+    phi[:, 0, 0], phi[:, 1, 1] = np.exp(1.5 * h), np.exp(-3.0 * h)
+    factor, t_max = product_growth(phi, t)
+    assert factor == pytest.approx(np.exp(1.5 * 2.0), rel=1e-9) and t_max == pytest.approx(2.0)
+    phi[:, 0, 0] = np.exp(-0.5 * h)
+    assert product_growth(phi, t) == (1.0, 0.0)

@@ -298,13 +298,21 @@ def transition_growth(lin: Linearization) -> tuple[float, float]:
     return product_growth(discretize(lin)[0], lin.t)
 
 
+#: products whose spectral radii are computed in one batched call (bounds the memory)
+_CHUNK = 256
+
+
 def product_growth(phi: np.ndarray, t: np.ndarray) -> tuple[float, float]:
     """:func:`transition_growth` of given per-interval transition matrices ``phi``
     (N-1, nx, nx) on the node times ``t`` [s]: ``(factor [-], t [s])``."""
     # the product is kept normalized with its log-scale aside, so that a fast
     # instability over a long horizon does not overflow
+    n = len(phi)
     P = np.eye(phi.shape[1])
-    log_scale, best, t_best = 0.0, 0.0, float(t[0])
+    log_rho = np.empty(n)
+    chunk = np.empty((min(n, _CHUNK),) + phi.shape[1:])
+    log_scale = 0.0
+    scales = np.empty(len(chunk))
     for k, f in enumerate(phi):
         P = f @ P
         norm = float(np.linalg.norm(P))
@@ -316,10 +324,16 @@ def product_growth(phi: np.ndarray, t: np.ndarray) -> tuple[float, float]:
             )
         P /= norm
         log_scale += np.log(norm)
-        log_rho = log_scale + np.log(max(float(np.abs(np.linalg.eigvals(P)).max()), 1e-300))
-        if log_rho > best:
-            best, t_best = log_rho, float(t[k + 1])
-    return float(np.exp(min(best, 700.0))), t_best
+        i = k % _CHUNK
+        chunk[i], scales[i] = P, log_scale
+        if i == len(chunk) - 1 or k == n - 1:
+            # the spectral radii of a chunk of products in one batched call
+            radius = np.abs(np.linalg.eigvals(chunk[: i + 1])).max(axis=1)
+            log_rho[k - i : k + 1] = scales[: i + 1] + np.log(np.maximum(radius, 1e-300))
+    if not n or log_rho.max() <= 0.0:
+        return 1.0, float(t[0])
+    k = int(np.argmax(log_rho))
+    return float(np.exp(min(float(log_rho[k]), 700.0))), float(t[k + 1])
 
 
 def closed_loop_growth(closed: np.ndarray, t: np.ndarray) -> tuple[float, float]:
