@@ -113,7 +113,9 @@ def plan(
         if level_callback is not None:
             hz = problem.reference.horizon
             level_callback(len(levels), hz.nodes, bool(np.ptp(hz.steps) <= 1e-9 * hz.step))
-        result, nlp, x = _solve_level(problem, options, solver, callback, warm, horizon)
+        # only the task's own grid is sequenced: after a failed level its coarser sub-grids
+        # are the grids just seen to fail
+        result, nlp, x = _solve_level(problem, options, solver, callback, warm, horizon, not levels)
         advice, horizon = result.info.zero_dynamics, nlp.horizon_advice
         if not result.converged:
             levels.append(
@@ -239,10 +241,13 @@ _SEQUENCE_STIFF = 0.25
 _SEQUENCE_STRIDE = 2
 
 
-def _solve_level(problem: Problem, options, solver, callback, warm: WarmStart | None, horizon=None):
+def _solve_level(
+    problem: Problem, options, solver, callback, warm: WarmStart | None, horizon=None, sequence_cold=True
+):
     """Build, guess (the rigid guess, the coarser plan interpolated, or for a stiff fine
-    grid the plan of a coarser sub-grid), solve. ``horizon``: the zero-dynamics advice of
-    an earlier grid of the same task (computed, and warned about, once)."""
+    grid the plan of a coarser sub-grid unless ``sequence_cold`` is false), solve.
+    ``horizon``: the zero-dynamics advice of an earlier grid of the same task (computed,
+    and warned about, once)."""
     t0 = time.perf_counter()
     nlp = build(problem, options)
     if warm is None:
@@ -257,7 +262,7 @@ def _solve_level(problem: Problem, options, solver, callback, warm: WarmStart | 
 
         nlp.horizon_advice = check_horizon(nlp, x0)
     sequence: list[dict] = []
-    if warm is None and nlp.N > _SEQUENCE_NODES and nlp.horizon_advice is not None:
+    if sequence_cold and warm is None and nlp.N > _SEQUENCE_NODES and nlp.horizon_advice is not None:
         t = np.asarray(nlp.t)
         stiff = fastest_mode(nlp.horizon_advice.as_dict()) * float(np.diff(t).max())
         if stiff > _SEQUENCE_STIFF:
