@@ -174,6 +174,13 @@ def run(args) -> int:
         f"setup {s['setup_time_s']:.3f} s, solve {s['solve_time_s']:.3f} s",
         _solver_line(result.info.solver),
     ]
+    if result.info.continuation:
+        # the coarser solves' iterations are in the table above, before this grid's
+        steps = ", ".join(
+            f"{c['nodes']} nodes ({c['status']}, {c['iterations']} it{'' if c['used'] else ', not used'})"
+            for c in result.info.continuation
+        )
+        lines.append(f"start: sequenced from {steps} (the setup time includes them)")
     if result.accuracy is not None:
         lines += result.accuracy.lines()
     note = moving_start(result, task.problem.rest, task.problem.system.model.gravity.linear)
