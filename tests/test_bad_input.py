@@ -52,6 +52,7 @@ CASES = [
     ("task.yaml", "joints: [joint3]", "joints: [joint1]", ["objective[0]", "passive joint 'joint1'"]),
     ("task.yaml", "seed: {joint1", "seed: {jointZ", ["initial_guess.seed.jointZ", "joint3"]),
     ("task.yaml", "solver: {", "solver: {speed: 3, ", ["solver.speed", "unknown key"]),
+    ("task.yaml", "solver: {", "solver: {max_time_s: 0, ", ["solver.max_time_s", "> 0"]),
     (
         "task.yaml",
         "formulation: minimal",

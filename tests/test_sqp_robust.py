@@ -87,6 +87,19 @@ def circle(gn_reg: float, hessian: str = "gauss-newton") -> Toy:
 SOLUTION = np.array([2.0, 1.0]) / np.sqrt(5.0)
 
 
+def test_the_time_limit_stops_a_crawling_solve_and_says_so():
+    """Gauss-Newton crawls on the circle (no switch): under the iteration cap of 40 a time
+    limit shorter than one iteration ends the solve after its first iteration, as the cap
+    would, with the termination naming the limit."""
+    x0 = np.array([0.0, -1.0])
+    opts = sqp.SQPOptions(hessian_switch=False, damping=False, max_iterations=40)
+    capped = sqp.solve(circle(1e-3), x0, replace(opts, max_time_s=1e-9))
+    assert capped.status is sqp.Status.MAX_ITERATIONS and capped.termination == "max_time"
+    assert capped.iterations == 1
+    free = sqp.solve(circle(1e-3), x0, opts)
+    assert free.termination == "max_iterations" and free.iterations == 40
+
+
 def test_gauss_newton_stall_switches_to_the_exact_hessian():
     x0 = np.array([0.0, -1.0])
     off = sqp.solve(circle(1e-3), x0, sqp.SQPOptions(hessian_switch=False, max_iterations=40))
@@ -392,6 +405,9 @@ def test_elastic_arm_needs_the_switch():
         ("hessian_switch", "yes"),
         ("damping", "yes"),
         ("damping_initial", 0.0),
+        ("max_time_s", 0.0),
+        ("max_time_s", float("nan")),
+        ("max_time_s", True),
     ],
 )
 def test_bad_options_name_the_field(field, value):

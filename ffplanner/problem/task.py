@@ -345,6 +345,7 @@ def load_task(path: str | FsPath, system: System | None = None) -> Task:
     solver_sec.check_keys(
         [
             "max_iterations",
+            "max_time_s",
             "tol_constraint",
             "tol_stationarity",
             "hessian",
@@ -371,6 +372,11 @@ def load_task(path: str | FsPath, system: System | None = None) -> Task:
         raise ConfigError(exc.message, file=path, field=exc.field, expected=exc.expected) from None
     solver = SQPOptions(
         max_iterations=int(solver_sec.number("max_iterations", 50, integer=True, low=1)),
+        max_time_s=(
+            solver_sec.number("max_time_s", low=0.0, low_open=True)
+            if "max_time_s" in solver_sec
+            else float("inf")
+        ),
         tol_constraint=solver_sec.number("tol_constraint", 1e-10, low=0.0, low_open=True),
         tol_stationarity=solver_sec.number("tol_stationarity", 1e-7, low=0.0, low_open=True),
         qp_eps_abs=solver_sec.number("qp_eps_abs", 1e-9, low=0.0, low_open=True),

@@ -320,11 +320,13 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
             damping = min(opts.damping_max, max(opts.damping_min, damping * factor))
         w = 3 * opts.switch_after
         slow = len(kkts) > w and kkt > 0.1 * kkts[-w - 1]
-        if it >= opts.max_iterations:
+        # at least one step: a time limit shorter than the set-up still gets an answer
+        over_time = it > 0 and time.perf_counter() - t_start > opts.max_time_s
+        if it >= opts.max_iterations or over_time:
             status, term = (
                 (Status.CONVERGED, "acceptable")
                 if acceptable(y, z)
-                else (Status.MAX_ITERATIONS, "max_iterations")
+                else (Status.MAX_ITERATIONS, "max_time" if over_time else "max_iterations")
             )
             break
         if probe is not None:

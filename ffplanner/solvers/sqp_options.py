@@ -48,7 +48,15 @@ STRATEGIES = {
 }
 
 #: which test ended a solve (:attr:`SQPResult.termination`)
-TERMINATIONS = ("tolerance", "acceptable", "max_iterations", "line_search", "qp_failed", "infeasible")
+TERMINATIONS = (
+    "tolerance",
+    "acceptable",
+    "max_iterations",
+    "max_time",
+    "line_search",
+    "qp_failed",
+    "infeasible",
+)
 
 
 @dataclass(frozen=True)
@@ -57,6 +65,9 @@ class SQPOptions:
 
     Attributes:
         max_iterations: QP solves at most.
+        max_time_s: wall time [s] after which the solve stops as at the iteration cap
+            (termination ``max_time``; checked after each iteration, so at least one
+            is taken).
         tol_constraint: bound on ``‖c‖∞`` (and on inequality violation) at convergence.
         tol_stationarity: bound on ``‖∇f + ∇cᵀ y + Cᵀ z‖∞ / max(1, ‖∇f‖∞)``.
         acceptable_constraint: bound on the *scaled* violation ``max |c_i| / s_i`` for an
@@ -105,6 +116,7 @@ class SQPOptions:
     """
 
     max_iterations: int = 50
+    max_time_s: float = float("inf")
     tol_constraint: float = 1e-10
     tol_stationarity: float = 1e-7
     acceptable_constraint: float = 1e-8
@@ -134,6 +146,10 @@ class SQPOptions:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ConfigError(f"got {v!r}", field=f"solver.{name}", expected="an integer >= 1")
+        if isinstance(self.max_time_s, bool) or not (
+            isinstance(self.max_time_s, (int, float)) and self.max_time_s > 0
+        ):
+            raise ConfigError(f"got {self.max_time_s!r}", field="solver.max_time_s", expected="a time > 0 s")
         for name in (
             "tol_constraint",
             "tol_stationarity",
