@@ -209,6 +209,7 @@ def plan(
                 levels,
                 nodes_initial,
                 previous,
+                max(_OPTIMIZE_TIME * result.timings["solve_time_s"], _OPTIMIZE_TIME_MIN),
             )
         result.accuracy = report(
             est, result.t, accuracy.tolerance, nodes_initial, levels, reason, accuracy.zigzag_limit
@@ -324,6 +325,11 @@ def _sequenced_start(problem: Problem, options, solver, callback, nlp, x0, seque
 # and given at most this many SQP iterations
 _OPTIMIZE_GAIN = 0.2
 _OPTIMIZE_ITERATIONS = 25
+# ... and at most this multiple of the solve time of the level that met the tolerance
+# (at least _OPTIMIZE_TIME_MIN s): on the elastic chains the attempts that fail spent
+# up to 7x that level's time (13 s against 1.9 s) and gave nothing
+_OPTIMIZE_TIME = 2.0
+_OPTIMIZE_TIME_MIN = 1.0
 
 
 def _optimized(
@@ -341,12 +347,14 @@ def _optimized(
     levels: list[Level],
     nodes_initial: int,
     previous=None,
+    budget: float = float("inf"),
 ):
     """A refined plan that meets the tolerance with margin: the grid with the fewest nodes
     predicted to meet it (steps may grow by up to 4x, then 2x; never below the task's
-    node count), solved warm and kept only if it meets the tolerance without oscillation,
-    then the pass again from it. After a level whose plan was an artefact (``previous``),
-    a grown step costs the rate observed since (refine.fitted_rates)."""
+    node count), solved warm within ``budget`` seconds [s] and kept only if it meets the
+    tolerance without oscillation, then the pass again from it. After a level whose plan
+    was an artefact (``previous``), a grown step costs the rate observed since
+    (refine.fitted_rates)."""
     rates = None
     if previous is not None:
         rates = fitted_rates(
@@ -372,9 +380,11 @@ def _optimized(
             h = np.diff(t)
             level_callback(len(levels), len(t), bool(np.ptp(h) <= 1e-9 * h.mean()))
         # warm from a plan that meets the tolerance: a few iterations, or not worth it
+        base = solver or SQPOptions()
         quick = replace(
-            solver or SQPOptions(),
-            max_iterations=min((solver or SQPOptions()).max_iterations, _OPTIMIZE_ITERATIONS),
+            base,
+            max_iterations=min(base.max_iterations, _OPTIMIZE_ITERATIONS),
+            max_time_s=min(base.max_time_s, budget),
         )
         cand, nlp2, x2 = _solve_level(
             problem.with_grid(t), options, quick, callback, WarmStart.from_iterate(nlp, x), None
@@ -385,7 +395,7 @@ def _optimized(
             err2 = max(est2.estimated_output_error.values(), default=0.0)
         levels.append(Level(nlp2.N, cand.iterations, cand.status.value, err2, cand.timings["solve_time_s"]))
         if est2 is not None and err2 <= acc.tolerance and not est2.oscillations:
-            args = (acc, system, levels, nodes_initial, previous)
+            args = (acc, system, levels, nodes_initial, previous, budget)
             return _optimized(problem, options, solver, callback, level_callback, nlp2, x2, cand, est2, *args)
     return result, est
 
