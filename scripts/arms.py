@@ -64,6 +64,28 @@ ARMS: dict[str, dict] = {
         seed=UR_SEED,
         path=("line", [0.0, 1.0, 0.0], 0.1),
     ),
+    "ur10_elbow": dict(
+        robot="ur10",
+        elastic="elbow_joint",
+        frame="tool0",
+        seed=UR_SEED,
+        path=("arc", 0.1, 120.0, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]),
+    ),
+    "ur10_wrist": dict(
+        robot="ur10",
+        elastic="wrist_1_joint",
+        frame="tool0",
+        seed=UR_SEED,
+        path=("line", [0.0, 0.0, 1.0], 0.1),
+    ),
+    "z1_shoulder": dict(
+        robot="z1",
+        elastic="joint2",
+        locked={"jointGripper": 0.0},
+        frame="gripperStator",
+        seed={"joint2": 1.0, "joint3": -1.2, "joint4": 0.2},
+        path=("line", [-1.0, 0.0, 0.0], 0.1),
+    ),
     "xarm7": dict(
         robot="xarm7",
         elastic="joint3",
