@@ -322,7 +322,8 @@ def _sequenced_start(problem: Problem, options, solver, callback, nlp, x0, seque
 
 
 # an optimizing pass is solved only when it saves at least this fraction of the nodes,
-# and given at most this many SQP iterations
+# and given at most this many SQP iterations (12 lost candidates that converge in 12-17:
+# an 8-link chain with d = 0.005 then ends at 793 nodes instead of 486)
 _OPTIMIZE_GAIN = 0.2
 _OPTIMIZE_ITERATIONS = 25
 # ... and at most this multiple of the solve time of the level that met the tolerance

@@ -66,3 +66,23 @@ def test_a_fine_given_grid_reaches_the_optimum_of_a_coarser_one():
     assert all(c["used"] for c in fine.info.continuation)
     assert fine.objective == pytest.approx(ref.objective, rel=1e-3)
     assert np.abs(fine.v[0]).max() < 10 * np.abs(ref.v[0]).max() + 1e-3
+
+
+@pytest.mark.slow
+def test_a_hopeless_crawl_ends_early_as_a_stall(tmp_path):
+    """A 10-link chain (c = 50, d = 0.02) on 199 nodes: the steps are far too long for its
+    fastest zero-dynamics mode, the SQP tries the exact and the damped Hessians, gives
+    both up and crawls at steps of 1/64 or less with the violation near 6. The stall
+    stop ends it there (it ran to the cap of 50 before) with the status that sends the
+    grid refinement on; with the stop off the same solve crawls to the cap."""
+    from dataclasses import replace
+
+    chain = Chain(10, 50.0, 0.02, line=0.3, length=0.15, mass=0.3, nodes=199)
+    task = ffplanner.load_task(write_chain(tmp_path, chain)).override(tol=0)
+    result = ffplanner.plan(task)
+    assert result.status is ffplanner.Status.LINE_SEARCH_FAILED
+    solver = result.info.solver
+    assert solver is not None and solver.termination == "stall" and result.iterations < 40
+    assert solver.strategy_trials >= 2
+    off = ffplanner.plan(replace(task, solver=replace(task.solver, stall_iterations=10_000)))
+    assert off.status is ffplanner.Status.MAX_ITERATIONS and off.iterations == task.solver.max_iterations

@@ -87,6 +87,16 @@ def circle(gn_reg: float, hessian: str = "gauss-newton") -> Toy:
 SOLUTION = np.array([2.0, 1.0]) / np.sqrt(5.0)
 
 
+def test_a_stall_is_a_run_of_short_steps_that_does_not_halve_the_kkt_error():
+    from ffplanner.solvers.sqp_measures import stuck
+
+    crawl = [(10.0, 1.0)] + [(9.0 - 0.1 * k, 1e-3) for k in range(8)]
+    assert stuck(crawl, 8, 1 / 64)
+    assert not stuck(crawl[:-1], 8, 1 / 64)  # not yet 8 steps
+    assert not stuck(crawl[:-1] + [(4.9, 1e-3)], 8, 1 / 64)  # halved over the window
+    assert not stuck(crawl[:-1] + [(8.0, 0.5)], 8, 1 / 64)  # one step not cut back
+
+
 def test_the_time_limit_stops_a_crawling_solve_and_says_so():
     """Gauss-Newton crawls on the circle (no switch): under the iteration cap of 40 a time
     limit shorter than one iteration ends the solve after its first iteration, as the cap

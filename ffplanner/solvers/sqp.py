@@ -26,13 +26,10 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
-from ffplanner.solvers.qp import QPSolution
-from ffplanner.solvers.sqp_measures import Scales, with_diagonal
+from ffplanner.solvers.sqp_measures import Scales, stuck, with_diagonal
 from ffplanner.solvers.sqp_options import (
     STRATEGIES,
     TERMINATIONS,
@@ -41,7 +38,7 @@ from ffplanner.solvers.sqp_options import (
     SQPResult,
     Status,
 )
-from ffplanner.solvers.sqp_steps import Accepted, LineSearch, QPBackends, curvature_loop, line_search
+from ffplanner.solvers.sqp_steps import LineSearch, Probation, QPBackends, Step, curvature_loop, line_search
 from ffplanner.solvers.threads import single_threaded
 
 _log = logging.getLogger(__name__)
@@ -54,30 +51,6 @@ _CRAWL = 1.0 / 64.0
 
 # the contracts live in sqp_options; importing them from here keeps working
 __all__ = ["STRATEGIES", "TERMINATIONS", "Iteration", "SQPOptions", "SQPResult", "Status", "solve"]
-
-
-@dataclass
-class _Step:
-    """One strategy's QP step from the current iterate, and its line search."""
-
-    strategy: str
-    H: sp.csc_matrix  # the Hessian the QP was solved with (its pattern too)
-    correct: bool  # the backend applies the inertia correction itself
-    sol: QPSolution
-    accepted: Accepted | None = None
-    merit: float = np.inf
-
-
-@dataclass
-class _Probation:
-    """A strategy taken at a stall, on probation: the iterate it started from (state),
-    the strategy before it, the strategies tried then, that iteration and its KKT error."""
-
-    state: tuple
-    previous: str
-    tried: tuple[str, ...]
-    iteration: int
-    kkt: float
 
 
 @single_threaded
@@ -131,6 +104,9 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
     idle = 0  # ... at an acceptable point (for the acceptable stop)
     floor_trial = False  # the other strategies were tried since the iterates reached it
     kkt_prev = np.inf
+    # per iteration, for the stall stop: (KKT error, step), and the strategy trials so far
+    recent: list[tuple[float, float]] = []
+    trials_at: list[int] = []
     delta_prev = 0.0  # last inertia correction (the next one starts from a third of it)
     damping = opts.damping_initial  # the damped strategy's δ / max |H_ii|
     damped_step = False  # the last step was a damped one
@@ -165,7 +141,7 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
         _log.debug("acceptable test: scaled violation %.2e, stationarity %.2e", sv, sq)
         return sv <= opts.acceptable_constraint and sq <= opts.acceptable_stationarity
 
-    def qp_step(name: str) -> _Step:
+    def qp_step(name: str) -> Step:
         nonlocal eval_time, delta_prev
         spec = STRATEGIES[name]
         correct = spec.inertia_correction
@@ -205,9 +181,9 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
             out.regularized_qps += 1
             out.max_regularization = max(out.max_regularization, sol.regularization)
             delta_prev = sol.regularization
-        return _Step(name, H, correct, sol)
+        return Step(name, H, correct, sol)
 
-    def search(st: _Step) -> None:
+    def search(st: Step) -> None:
         nonlocal eval_time
         te = time.perf_counter()
         st.accepted = line_search(
@@ -232,7 +208,7 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
         if st.accepted is not None:
             st.merit = st.accepted.f + rho * float(np.sum(np.abs(st.accepted.c)))
 
-    def damped(st: _Step | None = None) -> _Step:
+    def damped(st: Step | None = None) -> Step:
         """The damped step (``st``: its QP solved already), δ raised 10-fold until its
         line search takes the full step (a Levenberg–Marquardt inner loop) or δ is at
         its largest."""
@@ -247,7 +223,7 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
             damping = min(opts.damping_max, 10.0 * damping)
             st = None
 
-    probe: _Probation | None = None
+    probe: Probation | None = None
 
     def restore() -> None:
         """End a failed probation: back to the iterate where the trial began, with the
@@ -299,6 +275,8 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
         stalled = 0 if (progress and step >= 0.25) or it == 0 else stalled + 1
         kkt_prev = kkt
         kkts.append(kkt)
+        recent.append((kkt, step))
+        trials_at.append(out.strategy_trials)
         if damped_step:
             # δ follows the steps (a short one was raised already): a full step without
             # progress is a drift along the flat directions (the violation it makes
@@ -329,6 +307,19 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
                 else (Status.MAX_ITERATIONS, "max_time" if over_time else "max_iterations")
             )
             break
+        if probe is None and out.strategy_trials and stuck(recent, opts.stall_iterations, _CRAWL):
+            # a crawl that the strategy trials did not end: trials made during it, or
+            # none left to make
+            alternatives = (strategy == "gauss-newton" and "exact" in available) or (
+                DAMPED in available and strategy != DAMPED
+            )
+            if not alternatives or out.strategy_trials > trials_at[-opts.stall_iterations - 1]:
+                status, term = (
+                    (Status.CONVERGED, "acceptable")
+                    if acceptable(y, z)
+                    else (Status.LINE_SEARCH_FAILED, "stall")
+                )
+                break
         if probe is not None:
             if kkt <= 0.01 * probe.kkt:
                 probe = None  # the new strategy pays off: keep it
@@ -443,7 +434,7 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
             _log.debug("trials at iteration %d (strategy, step, merit): %s", it, trials)
             best = min(steps, key=lambda st: st.merit)
             if best is not main and best.accepted is not None and strategy == "gauss-newton":
-                probe = _Probation(saved, strategy, tuple(tried), it, kkt)
+                probe = Probation(saved, strategy, tuple(tried), it, kkt)
         best = min(steps, key=lambda st: st.merit)
         if best.accepted is None:
             if at_floor:

@@ -69,3 +69,12 @@ def with_diagonal(H: sp.spmatrix, delta: float) -> sp.csc_matrix:
     )
     M.sum_duplicates()
     return M
+
+
+def stuck(recent: list[tuple[float, float]], window: int, short: float) -> bool:
+    """Whether the last ``window`` of ``recent`` (KKT error, step length) pairs were all
+    steps of ``short`` or less and the KKT error has not halved over them."""
+    if len(recent) <= window:
+        return False
+    last = recent[-window:]
+    return all(s <= short for _, s in last) and last[-1][0] > 0.5 * recent[-window - 1][0]

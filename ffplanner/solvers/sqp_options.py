@@ -53,6 +53,7 @@ TERMINATIONS = (
     "acceptable",
     "max_iterations",
     "max_time",
+    "stall",
     "line_search",
     "qp_failed",
     "infeasible",
@@ -87,6 +88,12 @@ class SQPOptions:
             (and before a strategy on probation is given up); they are also tried when
             the KKT error has not shrunk 10-fold in ``3 switch_after`` iterations (slow
             linear convergence, or a cycle of medium steps).
+        stall_iterations: this many consecutive steps cut back to 1/64 or less with
+            the KKT error not halved, after strategy trials that did not end the crawl
+            (made during it, or none left to make), end the solve (status
+            ``line_search_failed``, termination ``stall``): the crawl would run to the
+            iteration cap (on a grid too coarse for the fast modes, where the grid
+            refinement's next grid is the remedy).
         inertia_correction: offer the exact Hessian with ``H + δ I`` (the reduced
             Hessian made positive definite) as a strategy; it is also the fallback when
             the plain exact step's line search fails.
@@ -124,6 +131,7 @@ class SQPOptions:
     acceptable_iterations: int = 3
     hessian_switch: bool = True
     switch_after: int = 3
+    stall_iterations: int = 8
     inertia_correction: bool = True
     inertia_tolerance: float = 1e-3
     damping: bool = True
@@ -142,7 +150,7 @@ class SQPOptions:
     second_order_correction: bool = True
 
     def __post_init__(self) -> None:
-        for name in ("max_iterations", "acceptable_iterations", "switch_after"):
+        for name in ("max_iterations", "acceptable_iterations", "switch_after", "stall_iterations"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ConfigError(f"got {v!r}", field=f"solver.{name}", expected="an integer >= 1")

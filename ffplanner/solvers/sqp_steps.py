@@ -245,3 +245,27 @@ def _weighted_accepts(ls: LineSearch, f, f_new, gd, c, c_new, rho: float, s: np.
     phi0 = f + rho_w * w0
     phi = f_new + rho_w * float(np.sum(np.abs(c_new) / s))
     return phi <= phi0 + ls.armijo * min(float(gd) - rho_w * w0, 0.0)
+
+
+@dataclass
+class Step:
+    """One strategy's QP step from the current iterate, and its line search."""
+
+    strategy: str
+    H: sp.csc_matrix  # the Hessian the QP was solved with (its pattern too)
+    correct: bool  # the backend applies the inertia correction itself
+    sol: QPSolution
+    accepted: Accepted | None = None
+    merit: float = np.inf
+
+
+@dataclass
+class Probation:
+    """A strategy taken at a stall, on probation: the iterate it started from (state),
+    the strategy before it, the strategies tried then, that iteration and its KKT error."""
+
+    state: tuple
+    previous: str
+    tried: tuple[str, ...]
+    iteration: int
+    kkt: float
