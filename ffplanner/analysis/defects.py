@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from ffplanner import native
 from ffplanner.model.dynamics import constrained_dynamics
 from ffplanner.model.system import System
 
@@ -55,8 +56,11 @@ class _Batch:
                 acc[i] = constrained_dynamics(sysm, data, q[i], v[i], u[i])[0]
         else:
             tau = u @ sysm.A.T - sysm.K * disp - sysm.D * v
-            for i in range(len(idx)):
-                acc[i] = pin.aba(model, data, q[i], v[i], tau[i])
+            if native.available():
+                acc = native.aba(model, data, q, v, tau)
+            else:
+                for i in range(len(idx)):
+                    acc[i] = pin.aba(model, data, q[i], v[i], tau[i])
         if not self.multi_dof:  # 1-DOF joints: the tangent coordinates integrate v
             return v, acc
         dd = np.array(

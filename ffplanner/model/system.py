@@ -18,6 +18,7 @@ from typing import Any, ClassVar
 import numpy as np
 import pinocchio as pin
 
+from ffplanner import native
 from ffplanner.config import load_yaml
 from ffplanner.errors import ConfigError, UnknownNameError
 from ffplanner.model.dynamics_hessian import dynamics_hessian
@@ -143,6 +144,8 @@ class System:
         self._elastic = bool(np.any(self.K))
         self._diag = np.diag_indices(self.nv)
         self.kinematics = OutputKinematics(self.model, self.data, self.outputs)
+        fast = self.kinematics.fast_positions
+        self._joint_ids = np.array(fast[0] if fast is not None else [], dtype=np.int64)
         _log.debug("system %s: nq=%d nv=%d nu=%d ny=%d", name, self.nq, self.nv, self.nu, self.ny)
 
     # ------------------------------------------------------------------ names
@@ -275,13 +278,17 @@ class System:
             N = len(Q)
             Jw = np.empty((N, 6, self.nv))
             T = np.empty((N, len(joints), 4, 4))
-            oMi = data.oMi
-            for k in range(N):
-                DQ[k], DV[k], M[k] = rnea_d(model, data, Q[k], V[k], QDD[k])
-                R[k] = data.tau
-                Jw[k] = data.J
-                for i, j in enumerate(joints):
-                    T[k, i] = oMi[j].homogeneous
+            if native.available() and _writable(DQ, DV, M, R):
+                Qc, Vc, Ac = (np.ascontiguousarray(a, dtype=float) for a in (Q, V, QDD))
+                native.rnea_derivatives(model, data, Qc, Vc, Ac, DQ, DV, M, R, Jw, self._joint_ids, T)
+            else:
+                oMi = data.oMi
+                for k in range(N):
+                    DQ[k], DV[k], M[k] = rnea_d(model, data, Q[k], V[k], QDD[k])
+                    R[k] = data.tau
+                    Jw[k] = data.J
+                    for i, j in enumerate(joints):
+                        T[k, i] = oMi[j].homogeneous
             for i, offset, support, sl, rows in per_output:
                 p = T[:, i, :3, :3] @ offset + T[:, i, :3, 3]  # (N, 3)
                 # LOCAL_WORLD_ALIGNED linear part: v_f = v_o + ω × p_f
@@ -460,3 +467,9 @@ class System:
         from ffplanner.model.closures import force_derivative
 
         return force_derivative(self, q, lam)
+
+
+def _writable(*arrays: np.ndarray) -> bool:
+    """Whether the compiled node loop can write into ``arrays`` in place (C-contiguous
+    float64); otherwise the Python loop fills them."""
+    return all(a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable for a in arrays)
