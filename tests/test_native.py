@@ -1,6 +1,8 @@
-"""The compiled node loop (ffplanner/native): built by the install, and the same to the
-last bit as the Python loop over Pinocchio's calls, at seeded random states of the
-shipped robots (a 4-DOF cart, the 6-DOF Kinova, the 7-link chain)."""
+"""The compiled node loop (ffplanner/native): built by the install, and the same as the
+Python loop over Pinocchio's calls (to rounding, 1e-12 of each array's largest entry) at
+seeded random states of shipped robots: a 4-DOF cart with two position
+outputs, the 6-DOF Kinova with a position and an orientation output, the UR5 with a full
+pose, the 7-link chain."""
 
 from __future__ import annotations
 
@@ -12,7 +14,7 @@ from factories import ROOT, serial_task
 import ffplanner
 from ffplanner import native
 
-ROBOTS = ["serial_cart", "kinova_elastic", "chain7_elastic"]
+ROBOTS = ["serial_cart", "kinova_elastic", "ur5_elastic", "chain7_elastic"]
 
 
 def test_the_install_built_the_extension():
@@ -26,24 +28,30 @@ def _states(model, N, seed):
     return Q, rng.standard_normal((N, model.nv)), rng.standard_normal((N, model.nv))
 
 
+def _evaluate(system, Q, V, A, U):
+    N, nv, ny = len(Q), system.nv, system.ny
+    out = [np.full(s, np.nan) for s in ((N, nv), (N, nv, nv), (N, nv, nv), (N, nv, nv), (N, ny), (N, ny, nv))]
+    system.evaluate_nodes(Q, V, A, U, *out)
+    return out
+
+
 @pytest.mark.parametrize("robot", ROBOTS)
-def test_the_compiled_loop_is_the_python_loop(robot):
+def test_the_compiled_loop_is_the_python_loop(robot, monkeypatch):
     system = ffplanner.load_task(ROOT / "robots" / robot / "task.yaml").problem.system
-    model, data = system.model, system.data
-    N, nv = 23, model.nv
-    Q, V, A = _states(model, N, seed=7)
-    joints = np.array([1, model.njoints - 1], dtype=np.int64)
-    out = [np.full((N, nv, nv), np.nan) for _ in range(3)]
-    tau, J, T = np.full((N, nv), np.nan), np.full((N, 6, nv), np.nan), np.full((N, 2, 4, 4), np.nan)
-    native.rnea_derivatives(model, data, Q, V, A, *out, tau, J, joints, T)
-    for k in range(N):
-        dq, dv, M = pin.computeRNEADerivatives(model, data, Q[k], V[k], A[k])
-        M = np.triu(M) + np.triu(M, 1).T  # Pinocchio fills the upper triangle
-        for got, want in zip(out, (dq, dv, M), strict=True):
-            assert np.array_equal(got[k], want)
-        assert np.array_equal(tau[k], data.tau) and np.array_equal(J[k], data.J)
-        for i, j in enumerate(joints):
-            assert np.array_equal(T[k, i], data.oMi[int(j)].homogeneous)
+    assert system.kinematics.native_spec is not None
+    Q, V, A = _states(system.model, 23, seed=7)
+    U = np.random.default_rng(8).standard_normal((23, system.nu))
+    compiled = _evaluate(system, Q, V, A, U)
+    monkeypatch.setattr(native, "EXTENSION", None)
+    python = _evaluate(system, Q, V, A, U)
+    names = ["residual", "dr/dq", "dr/dv", "M", "y", "dy/dq"]
+    for name, c, p in zip(names, compiled, python, strict=True):
+        # the same Pinocchio calls; the sums around them (frame products in Eigen against
+        # numpy, the springs' terms per node against vectorized) differ by rounding, which
+        # log3 of random (large) rotations amplifies to ~1e-14
+        assert np.all(np.isfinite(c)), name
+        scale = max(1.0, float(np.abs(p).max()))
+        assert np.allclose(c, p, rtol=0.0, atol=1e-12 * scale), (name, np.abs(c - p).max() / scale)
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
@@ -56,27 +64,20 @@ def test_the_compiled_forward_dynamics_is_pinocchios(robot):
         assert np.array_equal(acc[k], pin.aba(model, data, Q[k], V[k], 10.0 * TAU[k]))
 
 
+def test_outputs_relative_to_another_frame_keep_the_python_loop():
+    # the Panda's fingers are positions relative to the hand
+    system = ffplanner.load_task(ROOT / "robots" / "panda_elastic" / "task.yaml").problem.system
+    assert system.kinematics.native_spec is None
+
+
 def test_a_wrong_shape_is_refused_by_name():
     system = serial_task().problem.system
-    model, data = system.model, system.data
-    N, nv = 4, model.nv
-    Q, V, A = _states(model, N, seed=1)
-    bad = np.zeros((N, nv + 1, nv))
+    N, nv, ny = 4, system.nv, system.ny
+    Q, V, A = _states(system.model, N, seed=1)
+    arrays = [np.zeros(s) for s in ((N, nv, nv + 1), (N, nv, nv), (N, nv, nv), (N, nv), (N, ny), (N, ny, nv))]
+    spec = system.kinematics.native_spec
     with pytest.raises(ValueError, match="DQ"):
-        native.rnea_derivatives(
-            model,
-            data,
-            Q,
-            V,
-            A,
-            bad,
-            np.zeros((N, nv, nv)),
-            np.zeros((N, nv, nv)),
-            np.zeros((N, nv)),
-            np.zeros((N, 6, nv)),
-            np.zeros(0, dtype=np.int64),
-            np.zeros((N, 0, 4, 4)),
-        )
+        native.evaluate_nodes(system.model, system.data, Q, V, A, *arrays, spec)
 
 
 def test_plans_agree_with_and_without_the_extension(monkeypatch):
@@ -88,4 +89,5 @@ def test_plans_agree_with_and_without_the_extension(monkeypatch):
     assert not native.available()
     python = ffplanner.plan(task)
     assert compiled.iterations == python.iterations
-    assert np.array_equal(compiled.u, python.u) and compiled.objective == python.objective
+    assert np.allclose(compiled.u, python.u, rtol=1e-9, atol=1e-9 * np.abs(python.u).max())
+    assert abs(compiled.objective - python.objective) <= 1e-12 * abs(python.objective)

@@ -7,6 +7,7 @@ import numpy as np
 import pinocchio as pin
 
 from ffplanner.model.spec import Output
+from ffplanner.native import OutputSpec
 
 
 class OutputKinematics:
@@ -29,6 +30,8 @@ class OutputKinematics:
         #: for outputs that are all world-frame positions, what the batched node
         #: evaluation needs (:meth:`_fast_position_setup`); ``None`` otherwise
         self.fast_positions = self._fast_position_setup()
+        #: the outputs as the compiled node loop takes them (``None``: a relative output)
+        self.native_spec = self._native_setup()
 
     def fill(self, y: np.ndarray, J: np.ndarray) -> None:
         """Write ``y`` (ny,) and ``∂y/∂q`` (ny, nv) from the data's joint Jacobians and
@@ -171,6 +174,15 @@ class OutputKinematics:
                 jv.append(self.jacobian(o) @ v)
             out[idx] = (jv[0] - jv[1]) / (2 * step)
         return np.concatenate(out) if out else np.zeros(0)
+
+    def _native_setup(self) -> OutputSpec | None:
+        if not self.outputs or any(o.relative_to is not None for o in self.outputs):
+            return None
+        kinds = {"position": 0, "orientation": 1}
+        outputs = np.array([[o.frame_id, kinds[o.kind]] for o in self.outputs], dtype=np.int64)
+        refs = np.vstack([o.reference_matrix if o.kind == "orientation" else np.eye(3) for o in self.outputs])
+        rows = np.array([[i, c] for i, o in enumerate(self.outputs) for c in o.rows], dtype=np.int64)
+        return OutputSpec(outputs.ravel(), np.ascontiguousarray(refs, dtype=float), rows.ravel())
 
     def _fast_position_setup(self) -> tuple | None:
         """For outputs that are all world-frame positions: per output, the parent joint

@@ -144,8 +144,6 @@ class System:
         self._elastic = bool(np.any(self.K))
         self._diag = np.diag_indices(self.nv)
         self.kinematics = OutputKinematics(self.model, self.data, self.outputs)
-        fast = self.kinematics.fast_positions
-        self._joint_ids = np.array(fast[0] if fast is not None else [], dtype=np.int64)
         _log.debug("system %s: nq=%d nv=%d nu=%d ny=%d", name, self.nq, self.nv, self.nu, self.ny)
 
     # ------------------------------------------------------------------ names
@@ -265,30 +263,33 @@ class System:
         """:meth:`evaluate_node` for all nodes at once (arrays with a leading node axis):
         the Pinocchio passes node by node, the spring, damper and input terms vectorized
         over the nodes."""
-        if not self.is_euclidean:
+        model, data = self.model, self.data
+        spec = self.kinematics.native_spec
+        if spec is not None and native.available() and _writable(DQ, DV, M, R, Y, JY):
+            # the compiled loop: Pinocchio's passes and the outputs of all nodes in one call
+            Qc, Vc, Ac = (np.ascontiguousarray(a, dtype=float) for a in (Q, V, QDD))
+            native.evaluate_nodes(model, data, Qc, Vc, Ac, DQ, DV, M, R, Y, JY, spec)
+            if not self.is_euclidean:
+                self._lie_group_terms(Q, V, U, R, DQ, DV)
+                return
+        elif not self.is_euclidean:
             for k in range(len(Q)):
                 self.evaluate_node(Q[k], V[k], QDD[k], U[k], R[k], DQ[k], DV[k], M[k], Y[k], JY[k])
             return
-        model, data = self.model, self.data
-        rnea_d = pin.computeRNEADerivatives
-        if self.kinematics.fast_positions is not None:
+        elif self.kinematics.fast_positions is not None:
             # positions only: computeRNEADerivatives fills data.J (world frame) and data.oMi;
             # the frame positions and Jacobians follow vectorized over the nodes
             joints, per_output = self.kinematics.fast_positions
             N = len(Q)
             Jw = np.empty((N, 6, self.nv))
             T = np.empty((N, len(joints), 4, 4))
-            if native.available() and _writable(DQ, DV, M, R):
-                Qc, Vc, Ac = (np.ascontiguousarray(a, dtype=float) for a in (Q, V, QDD))
-                native.rnea_derivatives(model, data, Qc, Vc, Ac, DQ, DV, M, R, Jw, self._joint_ids, T)
-            else:
-                oMi = data.oMi
-                for k in range(N):
-                    DQ[k], DV[k], M[k] = rnea_d(model, data, Q[k], V[k], QDD[k])
-                    R[k] = data.tau
-                    Jw[k] = data.J
-                    for i, j in enumerate(joints):
-                        T[k, i] = oMi[j].homogeneous
+            oMi, rnea_d = data.oMi, pin.computeRNEADerivatives
+            for k in range(N):
+                DQ[k], DV[k], M[k] = rnea_d(model, data, Q[k], V[k], QDD[k])
+                R[k] = data.tau
+                Jw[k] = data.J
+                for i, j in enumerate(joints):
+                    T[k, i] = oMi[j].homogeneous
             for i, offset, support, sl, rows in per_output:
                 p = T[:, i, :3, :3] @ offset + T[:, i, :3, 3]  # (N, 3)
                 # LOCAL_WORLD_ALIGNED linear part: v_f = v_o + ω × p_f
@@ -302,6 +303,7 @@ class System:
                 JY[:, sl] = Jl[:, rows]
         else:
             jacs, frames, fill = pin.computeJointJacobians, pin.updateFramePlacements, self.kinematics.fill
+            rnea_d = pin.computeRNEADerivatives
             for k in range(len(Q)):
                 q = Q[k]
                 DQ[k], DV[k], M[k] = rnea_d(model, data, q, V[k], QDD[k])
@@ -315,6 +317,19 @@ class System:
             R += self.K * (Q - self.q_rest)
             DQ[:, self._diag[0], self._diag[1]] += self.K
         DV[:, self._diag[0], self._diag[1]] += self.D
+
+    def _lie_group_terms(self, Q, V, U, R, DQ, DV) -> None:
+        """The input, damper and spring terms of :meth:`evaluate_nodes` on a Lie group
+        (``R`` holding the torques of the Pinocchio pass): the springs' displacement is
+        ``difference(q_rest, q)``, per node."""
+        R -= U @ self.A.T
+        R += self.D * V
+        DV[:, self._diag[0], self._diag[1]] += self.D
+        if self._elastic:
+            model, rest = self.model, self.q_rest
+            for k in range(len(Q)):
+                R[k] += self.K * pin.difference(model, rest, Q[k])
+                DQ[k] += self.K[:, None] * pin.dDifference(model, rest, Q[k], pin.ARG1)
 
     def dynamics_gradient(self, q: np.ndarray, v: np.ndarray, qdd: np.ndarray, mu: np.ndarray) -> np.ndarray:
         """``∂(μᵀ r)/∂(q, v, qdd)`` stacked, shape (3 nv,)."""

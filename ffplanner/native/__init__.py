@@ -1,5 +1,6 @@
 """Compiled code where it pays: the node loop of :meth:`ffplanner.model.system.System.
-evaluate_nodes` (``nodes.cpp``, Pinocchio's RNEA derivatives at every node in one call) and
+evaluate_nodes` (``nodes.cpp``: Pinocchio's RNEA derivatives and the world-frame outputs
+with their Jacobians at every node in one call) and
 the forward dynamics of the accuracy estimate's RK4 stages (:func:`aba`).
 
 The extension ``nodes_ext`` is built when the package is installed (``setup.py``, against
@@ -11,8 +12,22 @@ last bit: ``tests/test_native.py``).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pinocchio as pin  # loads the libraries the extension links (before it is imported)
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    """World-frame outputs for :func:`evaluate_nodes`: ``outputs`` (frame id, kind) pairs
+    (kind 0 position, 1 orientation), int64 (2 n,); ``refs`` the reference rotations of
+    the orientations (identity for positions), (3 n, 3); ``rows`` (output, component)
+    pairs, one per row of ``y``, int64 (2 ny,)."""
+
+    outputs: np.ndarray
+    refs: np.ndarray
+    rows: np.ndarray
 
 
 def _load():
@@ -34,7 +49,7 @@ def available() -> bool:
     return EXTENSION is not None
 
 
-def rnea_derivatives(
+def evaluate_nodes(
     model: pin.Model,
     data: pin.Data,
     Q: np.ndarray,
@@ -44,30 +59,32 @@ def rnea_derivatives(
     DV: np.ndarray,
     M: np.ndarray,
     TAU: np.ndarray,
-    J: np.ndarray,
-    joints: np.ndarray,
-    T: np.ndarray,
+    Y: np.ndarray,
+    JY: np.ndarray,
+    spec: OutputSpec,
 ) -> None:
     """At every node ``k``: ``computeRNEADerivatives(q_k, v_k, a_k)`` into ``DQ[k]``,
-    ``DV[k]``, ``M[k]`` (symmetric), ``TAU[k]`` [N, N m], the world-frame joint Jacobians
-    ``data.J`` into ``J[k]`` and the placements ``oMi`` of ``joints`` into ``T[k, i]``
-    (4 × 4, m). Arrays C-contiguous float64 of shapes (N, nq), (N, nv) ×2, (N, nv, nv)
-    ×3, (N, nv), (N, 6, nv), int64 (len,), (N, len, 4, 4); written in place."""
+    ``DV[k]``, ``M[k]`` (symmetric) and ``TAU[k]`` [N, N m], and the outputs of ``spec``
+    with their Jacobians into ``Y[k]`` [m, rad] and ``JY[k]``, as
+    :meth:`ffplanner.model.output_kinematics.OutputKinematics.fill` computes them. Arrays
+    float64 of shapes (N, nq), (N, nv) ×2, (N, nv, nv) ×3, (N, nv), (N, ny), (N, ny, nv),
+    the outputs C-contiguous (written in place)."""
     if EXTENSION is None:
         raise RuntimeError(f"the compiled node loop is not available: {UNAVAILABLE}")
     N, nv = V.shape
+    ny = len(spec.rows) // 2
     shapes = {
         "DQ": (DQ, (N, nv, nv)),
         "DV": (DV, (N, nv, nv)),
         "M": (M, (N, nv, nv)),
         "TAU": (TAU, (N, nv)),
-        "J": (J, (N, 6, nv)),
-        "T": (T, (N, len(joints), 4, 4)),
+        "Y": (Y, (N, ny)),
+        "JY": (JY, (N, ny, nv)),
     }
     for name, (arr, shape) in shapes.items():
         if arr.shape != shape:
             raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
-    EXTENSION.rnea_derivatives(
+    EXTENSION.evaluate_nodes(
         model,
         data,
         Q,
@@ -77,9 +94,11 @@ def rnea_derivatives(
         DV.reshape(N * nv, nv),
         M.reshape(N * nv, nv),
         TAU,
-        J.reshape(6 * N, nv),
-        joints,
-        T.reshape(-1, 4),
+        Y,
+        JY.reshape(N * ny, nv),
+        spec.outputs,
+        spec.refs,
+        spec.rows,
     )
 
 
