@@ -48,6 +48,14 @@ from ffplanner.transcription.guess import rigid_guess
 # ("line", direction, length [m]) or ("arc", radius [m], angle [deg], axis 1, axis 2)
 # the UR arms share one seed: elbow up, tool pointing down
 UR_SEED = {"shoulder_lift_joint": -1.3, "elbow_joint": 1.6, "wrist_1_joint": -1.25, "wrist_2_joint": -1.5708}
+KINOVA_SEED = {f"j2s6s200_joint_{i + 1}": x for i, x in enumerate([4.80, 2.92, 1.00, 4.20, 1.44, 1.32])}
+PANDA_SEED = {
+    "panda_joint2": -0.3,
+    "panda_joint3": 0.6,
+    "panda_joint4": -2.0,
+    "panda_joint6": 1.9,
+    "panda_joint7": 0.785,
+}
 
 ARMS: dict[str, dict] = {
     "ur3": dict(
@@ -90,27 +98,14 @@ ARMS: dict[str, dict] = {
         elastic="panda_joint4",
         locked={"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02},
         frame="panda_hand_tcp",
-        seed={
-            "panda_joint2": -0.3,
-            "panda_joint3": 0.6,
-            "panda_joint4": -2.0,
-            "panda_joint6": 1.9,
-            "panda_joint7": 0.785,
-        },
+        seed=PANDA_SEED,
         path=("arc", 0.08, 150.0, [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]),
     ),
     "kinova_wrist": dict(
         robot="kinova",
         elastic="j2s6s200_joint_5",
         frame="j2s6s200_end_effector",
-        seed={
-            "j2s6s200_joint_1": 4.80,
-            "j2s6s200_joint_2": 2.92,
-            "j2s6s200_joint_3": 1.00,
-            "j2s6s200_joint_4": 4.20,
-            "j2s6s200_joint_5": 1.44,
-            "j2s6s200_joint_6": 1.32,
-        },
+        seed=KINOVA_SEED,
         path=("line", [0.0, 1.0, 0.0], 0.1),
     ),
     "z1_shoulder": dict(
@@ -156,14 +151,7 @@ ARMS: dict[str, dict] = {
         robot="kinova",
         elastic="j2s6s200_joint_2",
         frame="j2s6s200_end_effector",
-        seed={
-            "j2s6s200_joint_1": 4.80,
-            "j2s6s200_joint_2": 2.92,
-            "j2s6s200_joint_3": 1.00,
-            "j2s6s200_joint_4": 4.20,
-            "j2s6s200_joint_5": 1.44,
-            "j2s6s200_joint_6": 1.32,
-        },
+        seed=KINOVA_SEED,
         path=("line", [1.0, 0.0, 0.0], 0.1),
     ),
     "panda_shoulder": dict(
@@ -171,13 +159,7 @@ ARMS: dict[str, dict] = {
         elastic="panda_joint2",
         locked={"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02},
         frame="panda_hand_tcp",
-        seed={
-            "panda_joint2": -0.3,
-            "panda_joint3": 0.6,
-            "panda_joint4": -2.0,
-            "panda_joint6": 1.9,
-            "panda_joint7": 0.785,
-        },
+        seed=PANDA_SEED,
         path=("line", [0.0, 0.0, -1.0], 0.1),
     ),
     "talos_left_arm": dict(
