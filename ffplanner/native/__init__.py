@@ -1,17 +1,18 @@
 """Compiled code where it pays: the node loop of :meth:`ffplanner.model.system.System.
 evaluate_nodes` (``nodes.cpp``: Pinocchio's RNEA derivatives and the world-frame outputs
-with their Jacobians at every node in one call) and
-the forward dynamics of the accuracy estimate's RK4 stages (:func:`aba`).
+with their Jacobians at every node in one call) and the forward dynamics of the accuracy
+estimate's RK4 stages (:func:`aba`).
 
 The extension ``nodes_ext`` is built when the package is installed (``setup.py``, against
 the headers of the ``pin`` wheel that pip installs for the build) and used only when the
 Pinocchio it runs with is the version it was compiled against; otherwise
-:data:`UNAVAILABLE` says why and the Python loop runs (the results are the same to the
-last bit: ``tests/test_native.py``).
+:data:`UNAVAILABLE` says why (logged at INFO level) and the Python loop runs (the results
+agree to rounding: ``tests/test_native.py``).
 """
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,6 +43,8 @@ def _load():
 
 #: the compiled module, or ``None``; and why it is not used (``None`` when it is)
 EXTENSION, UNAVAILABLE = _load()
+if UNAVAILABLE is not None:
+    logging.getLogger(__name__).info("the node loop runs in Python: %s", UNAVAILABLE)
 
 
 def available() -> bool:
