@@ -90,11 +90,16 @@ class AccuracyReport:
             f"h = {self.min_step_s:.3g} ... {self.max_step_s:.3g} s"
         ]
         for o in self.oscillations:
+            if self.reason and f"'{o['actuator']}' oscillates" in self.reason:
+                continue  # the reason's line names it, with the same figures
+            what = (
+                f"zig-zag {o['ratio']:.2f} of max |u| (limit {self.zigzag_limit:.2f})"
+                if o["ratio"] > self.zigzag_limit
+                else f"a burst of {o.get('burst', 0.0):.3g} times the 95th percentile of |u|"
+            )
             out.append(
-                f"accuracy: control '{o['actuator']}' oscillates from node to node: "
-                f"zig-zag {o['ratio']:.2f} of max |u| (limit {self.zigzag_limit:.2f}), largest "
-                f"{o.get('burst', 0.0):.3g} times the 95th percentile of |u|, worst at node "
-                f"{o['node']}, t = {o['t']:.4f} s"
+                f"accuracy: control '{o['actuator']}' oscillates from node to node: {what}, "
+                f"worst at node {o['node']}, t = {o['t']:.4f} s"
             )
         if self.reason:
             out.append(f"accuracy: {self.reason}")
