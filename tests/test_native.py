@@ -1,5 +1,5 @@
 """The compiled node loop (ffplanner/native): built by the install, and the same as the
-Python loop over Pinocchio's calls (to rounding, 1e-12 of each array's largest entry) at
+Python loop over Pinocchio's calls (to rounding, 1e-13 of each array's largest entry) at
 seeded random states of shipped robots: a 4-DOF cart with two position
 outputs, the 6-DOF Kinova with a position and an orientation output, the UR5 with a full
 pose, the 7-link chain."""
@@ -22,9 +22,11 @@ def test_the_install_built_the_extension():
     assert native.available(), native.UNAVAILABLE
 
 
-def _states(model, N, seed):
-    rng = np.random.default_rng(seed)
-    Q = np.array([pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq)) for _ in range(N)])
+def _states(system, N, seed):
+    """Seeded states within 0.5 rad (or m) of the rest configuration: orientation outputs
+    stay away from rotations by π, where log3's rounding grows without bound."""
+    model, rng = system.model, np.random.default_rng(seed)
+    Q = np.array([pin.integrate(model, system.q_rest, rng.uniform(-0.5, 0.5, model.nv)) for _ in range(N)])
     return Q, rng.standard_normal((N, model.nv)), rng.standard_normal((N, model.nv))
 
 
@@ -39,7 +41,7 @@ def _evaluate(system, Q, V, A, U):
 def test_the_compiled_loop_is_the_python_loop(robot, monkeypatch):
     system = ffplanner.load_task(ROOT / "robots" / robot / "task.yaml").problem.system
     assert system.kinematics.native_spec is not None
-    Q, V, A = _states(system.model, 23, seed=7)
+    Q, V, A = _states(system, 23, seed=7)
     U = np.random.default_rng(8).standard_normal((23, system.nu))
     compiled = _evaluate(system, Q, V, A, U)
     monkeypatch.setattr(native, "EXTENSION", None)
@@ -47,18 +49,17 @@ def test_the_compiled_loop_is_the_python_loop(robot, monkeypatch):
     names = ["residual", "dr/dq", "dr/dv", "M", "y", "dy/dq"]
     for name, c, p in zip(names, compiled, python, strict=True):
         # the same Pinocchio calls; the sums around them (frame products in Eigen against
-        # numpy, the springs' terms per node against vectorized) differ by rounding, which
-        # log3 of random (large) rotations amplifies to ~1e-14
+        # numpy, the springs' terms per node against vectorized) differ by rounding
         assert np.all(np.isfinite(c)), name
         scale = max(1.0, float(np.abs(p).max()))
-        assert np.allclose(c, p, rtol=0.0, atol=1e-12 * scale), (name, np.abs(c - p).max() / scale)
+        assert np.allclose(c, p, rtol=0.0, atol=1e-13 * scale), (name, np.abs(c - p).max() / scale)
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_the_compiled_forward_dynamics_is_pinocchios(robot):
     system = ffplanner.load_task(ROOT / "robots" / robot / "task.yaml").problem.system
     model, data = system.model, system.data
-    Q, V, TAU = _states(model, 17, seed=3)
+    Q, V, TAU = _states(system, 17, seed=3)
     acc = native.aba(model, data, Q, V, 10.0 * TAU)
     for k in range(len(Q)):
         assert np.array_equal(acc[k], pin.aba(model, data, Q[k], V[k], 10.0 * TAU[k]))
@@ -73,7 +74,7 @@ def test_outputs_relative_to_another_frame_keep_the_python_loop():
 def test_a_wrong_shape_is_refused_by_name():
     system = serial_task().problem.system
     N, nv, ny = 4, system.nv, system.ny
-    Q, V, A = _states(system.model, N, seed=1)
+    Q, V, A = _states(system, N, seed=1)
     arrays = [np.zeros(s) for s in ((N, nv, nv + 1), (N, nv, nv), (N, nv, nv), (N, nv), (N, ny), (N, ny, nv))]
     spec = system.kinematics.native_spec
     with pytest.raises(ValueError, match="DQ"):
