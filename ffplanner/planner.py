@@ -109,6 +109,7 @@ def plan(
     # the last converged, non-oscillating plan above the tolerance: what a refined level
     # that fails returns (unresolved), rather than the failed iterate
     coarser: tuple[Result, Estimate, float] | None = None
+    halved_tried = False  # the coarser plan's grid with every step halved, after a failure
     while True:
         if level_callback is not None:
             hz = problem.reference.horizon
@@ -161,6 +162,25 @@ def plan(
             if coarser is None:
                 return result
             kept, kept_est, kept_err = coarser
+            halved = grid_from_steps(kept.t, np.diff(kept.t) / 2)
+            same = len(halved) == nlp.N and np.allclose(halved, result.t)
+            elapsed = time.perf_counter() - t_start
+            if not (halved_tried or same or cap_reason(accuracy, len(levels), len(halved), elapsed)):
+                # a non-uniform grid the SQP fails on: the uniform refinement of the plan
+                # that converged, warm from it (a UR5 with rest at both ends: 304 nodes
+                # fail, 513 converge in 4 iterations within the tolerance)
+                _log.warning(
+                    "the refined level of %d nodes stopped (%s); refining the last converged "
+                    "plan (%d nodes) uniformly instead: N = %d",
+                    nlp.N,
+                    result.status.value,
+                    len(kept.t),
+                    len(halved),
+                )
+                halved_tried = True
+                problem = problem.with_grid(halved)
+                warm = replace(WarmStart.from_result(kept), advice=horizon)  # warned once
+                continue
             why_kept = failed_level_reason(
                 nlp.N, result.status.value, result.iterations, len(kept.t), kept_err, accuracy, advice
             )
@@ -186,7 +206,8 @@ def plan(
             why = cap_reason(accuracy, len(levels), len(new_t), elapsed)
             if why is None:
                 previous = (result.t, est) if est.oscillations else None
-                coarser = coarser if est.oscillations else (result, est, err)
+                if not est.oscillations:
+                    coarser, halved_tried = (result, est, err), False
                 problem = problem.with_grid(new_t)
                 # an oscillating plan is an artefact: no start for the finer grid
                 warm = None if est.oscillations else WarmStart.from_iterate(nlp, x)

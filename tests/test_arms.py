@@ -111,3 +111,54 @@ def test_unseen_z1_meets_the_bars_with_default_settings():
     assert np.abs(r.v[-1, s.passive_v]).max() < 1e-4 and np.abs(r.v[-1]).max() < 1e-3
     assert np.all(midpoint_zigzag(r.u) <= 0.15), midpoint_zigzag(r.u)
     assert_pd_bars(r, task, ["tool", "tool_rot"])
+
+
+UR5_SHOULDER_SYSTEM = """\
+name: ur5_shoulder
+robot: ur5
+gravity: [0.0, 0.0, -9.81]
+passive:
+  shoulder_lift_joint: {stiffness: 2500.0, damping: 16.0, rest: -1.3}
+outputs:
+  tool: {frame: tool0, components: [x, y, z]}
+  tool_rot: {frame: tool0, kind: orientation, components: [y, z],
+             reference_rpy: [2.520796326806394, -2.9878419831597114e-06, -1.570794190153604]}
+"""
+
+UR5_SHOULDER_TASK = """\
+name: ur5_shoulder_path
+system: system.yaml
+horizon: {pre: 0.3, motion: 1.0, post: 1.6, nodes: 116}
+time_law: quintic
+paths:
+  tool: {type: line, start: [0.5175349992904852, 0.10914969769522, 0.2607530272806029],
+         end: [0.5175349992904852, 0.20914969769522002, 0.2607530272806029]}
+  tool_rot: {type: hold, point: [0.0, 0.0]}
+objective:
+  - {type: passive_motion, joints: [shoulder_lift_joint], weight: 1.0}
+initial_guess:
+  seed: {shoulder_lift_joint: -1.3, elbow_joint: 1.6, wrist_1_joint: -1.25, wrist_2_joint: -1.5708}
+rest: {start: all, end: passive}
+"""
+
+
+@pytest.mark.slow
+def test_a_failed_non_uniform_level_falls_back_to_the_uniform_refinement(tmp_path):
+    """The UR5 with its shoulder elastic and rest rows at both ends (scripts/arms.py
+    ur5_shoulder --rest): 116 and 231 nodes converge above the tolerance, the
+    non-uniform 304-node grid the estimate asks for stops (line_search_failed). That
+    ended the plan `unresolved` with the 231-node plan; the planner now refines that plan
+    uniformly (461 nodes, warm from it), which converges within the tolerance."""
+    (tmp_path / "system.yaml").write_text(UR5_SHOULDER_SYSTEM)
+    (tmp_path / "task.yaml").write_text(UR5_SHOULDER_TASK)
+    task = ffplanner.load_task(tmp_path / "task.yaml")
+    r = ffplanner.plan(task)
+    levels = r.accuracy.levels
+    assert r.converged, (r.status, r.accuracy.reason)
+    failed = [i for i, lv in enumerate(levels) if lv.status != "converged"]
+    assert failed, "no level failed: the case no longer exercises the fallback"
+    i = failed[0]
+    before = max(lv.nodes for lv in levels[:i] if lv.status == "converged")
+    assert levels[i + 1].nodes == 2 * before - 1 and levels[i + 1].status == "converged"
+    assert max(r.accuracy.estimated_output_error.values()) <= task.accuracy.tolerance
+    assert np.all(midpoint_zigzag(r.u) <= 0.15)
