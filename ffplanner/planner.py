@@ -166,9 +166,9 @@ def plan(
             same = len(halved) == nlp.N and np.allclose(halved, result.t)
             elapsed = time.perf_counter() - t_start
             if not (halved_tried or same or cap_reason(accuracy, len(levels), len(halved), elapsed)):
-                # a non-uniform grid the SQP fails on: the uniform refinement of the plan
-                # that converged, warm from it (a UR5 with rest at both ends: 304 nodes
-                # fail, 513 converge in 4 iterations within the tolerance)
+                # a grid the SQP fails on: the uniform refinement of the plan that
+                # converged, warm from it (a UR5 with rest at both ends: the non-uniform
+                # 304 nodes fail, the uniform 461 converge warm in 3 iterations)
                 _log.warning(
                     "the refined level of %d nodes stopped (%s); refining the last converged "
                     "plan (%d nodes) uniformly instead: N = %d",
