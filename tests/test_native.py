@@ -2,7 +2,7 @@
 Python loop over Pinocchio's calls (to rounding, 1e-13 of each array's largest entry) at
 seeded random states of shipped robots: a 4-DOF cart with two position
 outputs, the 6-DOF Kinova with a position and an orientation output, the UR5 with a full
-pose, the 7-link chain."""
+pose, the Panda with finger positions relative to its hand, the 7-link chain."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from factories import ROOT, serial_task
 import ffplanner
 from ffplanner import native
 
-ROBOTS = ["serial_cart", "kinova_elastic", "ur5_elastic", "chain7_elastic"]
+ROBOTS = ["serial_cart", "kinova_elastic", "ur5_elastic", "panda_elastic", "chain7_elastic"]
 
 
 def test_the_install_built_the_extension():
@@ -37,9 +37,31 @@ def _evaluate(system, Q, V, A, U):
     return out
 
 
-@pytest.mark.parametrize("robot", ROBOTS)
+def _relative_ur5():
+    """A UR5 with a position relative to the forearm and an orientation relative to the
+    upper arm (the outputs of tests/test_any_urdf.py's finite-difference check)."""
+    from ffplanner.model.load import load_system
+
+    p = {"frame": "tool0", "components": ["x", "y", "z"], "relative_to": "forearm_link"}
+    r = {
+        "frame": "tool0",
+        "kind": "orientation",
+        "components": ["x", "y", "z"],
+        "relative_to": "upper_arm_link",
+        "reference_rpy": [0.2, 0.1, -0.3],
+    }
+    return load_system("ur5", {"elbow_joint": {"stiffness": 300.0}}, {"p": p, "r": r})
+
+
+def _system(robot):
+    if robot == "ur5 relative":
+        return _relative_ur5()
+    return ffplanner.load_task(ROOT / "robots" / robot / "task.yaml").problem.system
+
+
+@pytest.mark.parametrize("robot", [*ROBOTS, "ur5 relative"])
 def test_the_compiled_loop_is_the_python_loop(robot, monkeypatch):
-    system = ffplanner.load_task(ROOT / "robots" / robot / "task.yaml").problem.system
+    system = _system(robot)
     assert system.kinematics.native_spec is not None
     Q, V, A = _states(system, 23, seed=7)
     U = np.random.default_rng(8).standard_normal((23, system.nu))
@@ -63,12 +85,6 @@ def test_the_compiled_forward_dynamics_is_pinocchios(robot):
     acc = native.aba(model, data, Q, V, 10.0 * TAU)
     for k in range(len(Q)):
         assert np.array_equal(acc[k], pin.aba(model, data, Q[k], V[k], 10.0 * TAU[k]))
-
-
-def test_outputs_relative_to_another_frame_keep_the_python_loop():
-    # the Panda's fingers are positions relative to the hand
-    system = ffplanner.load_task(ROOT / "robots" / "panda_elastic" / "task.yaml").problem.system
-    assert system.kinematics.native_spec is None
 
 
 def test_a_wrong_shape_is_refused_by_name():

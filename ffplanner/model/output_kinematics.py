@@ -30,7 +30,7 @@ class OutputKinematics:
         #: for outputs that are all world-frame positions, what the batched node
         #: evaluation needs (:meth:`_fast_position_setup`); ``None`` otherwise
         self.fast_positions = self._fast_position_setup()
-        #: the outputs as the compiled node loop takes them (``None``: a relative output)
+        #: the outputs as the compiled node loop takes them (``None``: no outputs)
         self.native_spec = self._native_setup()
 
     def fill(self, y: np.ndarray, J: np.ndarray) -> None:
@@ -176,10 +176,13 @@ class OutputKinematics:
         return np.concatenate(out) if out else np.zeros(0)
 
     def _native_setup(self) -> OutputSpec | None:
-        if not self.outputs or any(o.relative_to is not None for o in self.outputs):
+        if not self.outputs:
             return None
         kinds = {"position": 0, "orientation": 1}
-        outputs = np.array([[o.frame_id, kinds[o.kind]] for o in self.outputs], dtype=np.int64)
+        rel = [o.relative_id if o.relative_to is not None else -1 for o in self.outputs]
+        outputs = np.array(
+            [[o.frame_id, kinds[o.kind], r] for o, r in zip(self.outputs, rel, strict=True)], dtype=np.int64
+        )
         refs = np.vstack([o.reference_matrix if o.kind == "orientation" else np.eye(3) for o in self.outputs])
         rows = np.array([[i, c] for i, o in enumerate(self.outputs) for c in o.rows], dtype=np.int64)
         return OutputSpec(outputs.ravel(), np.ascontiguousarray(refs, dtype=float), rows.ravel())

@@ -1,6 +1,6 @@
 """Compiled code where it pays: the node loop of :meth:`ffplanner.model.system.System.
-evaluate_nodes` (``nodes.cpp``: Pinocchio's RNEA derivatives and the world-frame outputs
-with their Jacobians at every node in one call) and the forward dynamics of the accuracy
+evaluate_nodes` (``nodes.cpp``: Pinocchio's RNEA derivatives and the outputs with their
+Jacobians at every node in one call) and the forward dynamics of the accuracy
 estimate's RK4 stages (:func:`aba`).
 
 The extension ``nodes_ext`` is built when the package is installed (``setup.py``, against
@@ -21,10 +21,10 @@ import pinocchio as pin  # loads the libraries the extension links (before it is
 
 @dataclass(frozen=True)
 class OutputSpec:
-    """World-frame outputs for :func:`evaluate_nodes`: ``outputs`` (frame id, kind) pairs
-    (kind 0 position, 1 orientation), int64 (2 n,); ``refs`` the reference rotations of
-    the orientations (identity for positions), (3 n, 3); ``rows`` (output, component)
-    pairs, one per row of ``y``, int64 (2 ny,)."""
+    """Outputs for :func:`evaluate_nodes`: ``outputs`` (frame id, kind, relative frame id)
+    triples (kind 0 position, 1 orientation; relative -1 for the world), int64 (3 n,);
+    ``refs`` the reference rotations of the orientations (identity for positions),
+    (3 n, 3); ``rows`` (output, component) pairs, one per row of ``y``, int64 (2 ny,)."""
 
     outputs: np.ndarray
     refs: np.ndarray

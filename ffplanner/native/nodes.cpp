@@ -36,10 +36,13 @@ void check_rows(const char *name, Eigen::Index rows, Eigen::Index want, Eigen::I
 
 // Q (N, nq), V and A (N, nv): Pinocchio's RNEA derivatives at every node into DQ, DV, M
 // (N nv, nv; M symmetric, Pinocchio fills its upper triangle) and TAU (N, nv), and the
-// outputs of world-frame frames into Y (N, ny) and JY (N ny, nv): output o is frame outputs[2 o], a position (outputs[2 o + 1] = 0: the
-// translation, LOCAL_WORLD_ALIGNED Jacobian) or an orientation (1: log3(R_ref^T R) with
-// R_ref = refs[3 o : 3 o + 3], Jacobian Jlog3 times the LOCAL angular Jacobian); row r of
-// y is component rows[2 r + 1] of output rows[2 r] (ffplanner/model/output_kinematics.py).
+// outputs into Y (N, ny) and JY (N ny, nv). Output o is (frame, kind, relative frame) =
+// outputs[3 o : 3 o + 3], the relative frame -1 for the world: a position (kind 0: the
+// translation, LOCAL_WORLD_ALIGNED Jacobian; relative: R_r^T (p_f - p_r)) or an
+// orientation (kind 1: log3(R_ref^T R) with R_ref = refs[3 o : 3 o + 3] and R = R_f or
+// R_r^T R_f, Jacobian Jlog3 times the LOCAL angular velocity of f, relative to r's); row r
+// of y is component rows[2 r + 1] of output rows[2 r]. The formulas of
+// ffplanner/model/output_kinematics.py (OutputKinematics.value and .jacobian).
 void evaluate_nodes(const pinocchio::Model &model, pinocchio::Data &data,
                     const Eigen::Ref<const RowMat> &Q, const Eigen::Ref<const RowMat> &V,
                     const Eigen::Ref<const RowMat> &A, Eigen::Ref<RowMat> DQ,
@@ -47,10 +50,11 @@ void evaluate_nodes(const pinocchio::Model &model, pinocchio::Data &data,
                     Eigen::Ref<RowMat> Y, Eigen::Ref<RowMat> JY,
                     const Eigen::Ref<const IdxVec> &outputs, const Eigen::Ref<const RowMat> &refs,
                     const Eigen::Ref<const IdxVec> &rows) {
-  const Eigen::Index nv = model.nv, nq = model.nq, N = Q.rows(), no = outputs.size() / 2;
+  const Eigen::Index nv = model.nv, nq = model.nq, N = Q.rows(), no = outputs.size() / 3;
   const Eigen::Index ny = rows.size() / 2;
-  auto frames = [&](Eigen::Index o) { return outputs[2 * o]; };
-  auto kinds = [&](Eigen::Index o) { return outputs[2 * o + 1]; };
+  auto frames = [&](Eigen::Index o) { return outputs[3 * o]; };
+  auto kinds = [&](Eigen::Index o) { return outputs[3 * o + 1]; };
+  auto relative = [&](Eigen::Index o) { return outputs[3 * o + 2]; };
   auto outs = [&](Eigen::Index r) { return rows[2 * r]; };
   auto comps = [&](Eigen::Index r) { return rows[2 * r + 1]; };
   check_rows("Q", Q.rows(), N, Q.cols(), nq);
@@ -63,8 +67,9 @@ void evaluate_nodes(const pinocchio::Model &model, pinocchio::Data &data,
   check_rows("Y", Y.rows(), N, Y.cols(), ny);
   check_rows("JY", JY.rows(), N * ny, JY.cols(), nv);
   check_rows("refs", refs.rows(), 3 * no, refs.cols(), 3);
-  if (outputs.size() % 2 || rows.size() % 2) {
-    throw std::invalid_argument("outputs, rows: (frame, kind) and (output, component) pairs expected");
+  if (outputs.size() % 3 || rows.size() % 2) {
+    throw std::invalid_argument(
+        "outputs, rows: (frame, kind, relative frame) triples and (output, component) pairs expected");
   }
   for (Eigen::Index o = 0; o < no; ++o) {
     if (frames(o) < 0 || frames(o) >= static_cast<long>(model.frames.size())) {
@@ -73,6 +78,10 @@ void evaluate_nodes(const pinocchio::Model &model, pinocchio::Data &data,
     if (kinds(o) != 0 && kinds(o) != 1) {
       throw std::invalid_argument("outputs: kind 0 (position) or 1 (orientation) expected");
     }
+    if (relative(o) < -1 || relative(o) >= static_cast<long>(model.frames.size())) {
+      throw std::invalid_argument("outputs: relative frame id " + std::to_string(relative(o)) +
+                                  " out of range");
+    }
   }
   for (Eigen::Index r = 0; r < ny; ++r) {
     if (outs(r) < 0 || outs(r) >= no || comps(r) < 0 || comps(r) > 2) {
@@ -80,7 +89,7 @@ void evaluate_nodes(const pinocchio::Model &model, pinocchio::Data &data,
     }
   }
   Eigen::VectorXd q(nq), v(nv), a(nv);
-  pinocchio::Data::Matrix6x J6(6, nv);
+  pinocchio::Data::Matrix6x J6(6, nv), Jr6(6, nv);
   Eigen::Matrix<double, 3, Eigen::Dynamic> val(3, no);
   std::vector<Eigen::Matrix<double, 3, Eigen::Dynamic>> jac(no, Eigen::MatrixXd::Zero(3, nv));
   for (Eigen::Index k = 0; k < N; ++k) {
@@ -99,19 +108,39 @@ void evaluate_nodes(const pinocchio::Model &model, pinocchio::Data &data,
     for (Eigen::Index o = 0; o < no; ++o) {
       const auto fid = static_cast<pinocchio::FrameIndex>(frames(o));
       const pinocchio::SE3 &oMf = pinocchio::updateFramePlacement(model, data, fid);
+      const pinocchio::ReferenceFrame ref =
+          kinds(o) == 0 ? pinocchio::LOCAL_WORLD_ALIGNED : pinocchio::LOCAL;
       J6.setZero();
-      if (kinds(o) == 0) {
-        pinocchio::getFrameJacobian(model, data, fid, pinocchio::LOCAL_WORLD_ALIGNED, J6);
+      pinocchio::getFrameJacobian(model, data, fid, ref, J6);
+      if (relative(o) < 0 && kinds(o) == 0) {
         val.col(o) = oMf.translation();
         jac[o] = J6.topRows<3>();
-      } else {
-        pinocchio::getFrameJacobian(model, data, fid, pinocchio::LOCAL, J6);
-        const Eigen::Matrix3d E = refs.middleRows<3>(3 * o).transpose() * oMf.rotation();
-        Eigen::Matrix3d Jl;
-        pinocchio::Jlog3(E, Jl);
-        val.col(o) = pinocchio::log3(E);
-        jac[o] = Jl * J6.bottomRows<3>();
+        continue;
       }
+      Eigen::Matrix3d R = oMf.rotation();
+      Eigen::Matrix<double, 3, Eigen::Dynamic> w = J6.bottomRows<3>();
+      if (relative(o) >= 0) {
+        const auto rid = static_cast<pinocchio::FrameIndex>(relative(o));
+        const pinocchio::SE3 &oMr = pinocchio::updateFramePlacement(model, data, rid);
+        Jr6.setZero();
+        pinocchio::getFrameJacobian(model, data, rid, ref, Jr6);
+        const Eigen::Matrix3d Rr = oMr.rotation();
+        if (kinds(o) == 0) {
+          // d/dt R_r^T (p_f - p_r) = R_r^T (v_f - v_r) + [p]x R_r^T w_r
+          const Eigen::Vector3d p = Rr.transpose() * (oMf.translation() - oMr.translation());
+          val.col(o) = p;
+          jac[o] = Rr.transpose() * (J6.topRows<3>() - Jr6.topRows<3>()) +
+                   pinocchio::skew(p) * (Rr.transpose() * Jr6.bottomRows<3>());
+          continue;
+        }
+        R = Rr.transpose() * R;  // body angular velocity w_f,local - R^T w_r,local
+        w -= R.transpose() * Jr6.bottomRows<3>();
+      }
+      const Eigen::Matrix3d E = refs.middleRows<3>(3 * o).transpose() * R;
+      Eigen::Matrix3d Jl;
+      pinocchio::Jlog3(E, Jl);
+      val.col(o) = pinocchio::log3(E);
+      jac[o] = Jl * w;
     }
     for (Eigen::Index r = 0; r < ny; ++r) {
       Y(k, r) = val(comps(r), outs(r));
