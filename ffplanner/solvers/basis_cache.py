@@ -18,8 +18,9 @@ class Basis:
 
     free: np.ndarray
     cols: np.ndarray  # the basic unknowns in band order
-    kl: int
+    kl: int  # the band of the stored matrix: A_B, or A_Bᵀ when ``transposed``
     ku: int
+    transposed: bool
     sel_b: np.ndarray  # entries of A.data in A_B ...
     pos_b: np.ndarray  # ... and where they go in the band storage
     sel_f: np.ndarray  # entries of A.data in A_F ...

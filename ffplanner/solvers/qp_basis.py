@@ -246,7 +246,13 @@ class BasisQP:
             _log.debug("basis band kl=%d ku=%d: the KKT LU solves these QPs", kl, ku)
             self.usable = False
             return
+        # LAPACK's band LU with partial pivoting costs ~ m kl (kl + ku): factor A_Bᵀ when
+        # its lower band is the narrower (the serial task: kl 23, ku 16, 28 % less)
+        transposed = ku < kl
+        if transposed:
+            kl, ku, diff = ku, kl, -diff
         ldab = 2 * kl + ku + 1
+        band_col = i[in_b] if transposed else j[in_b]
         free_pos = np.full(n, -1, dtype=np.int64)
         free_pos[free] = np.arange(len(free))
         fp = free_pos[col_of]
@@ -256,8 +262,9 @@ class BasisQP:
             cols=cols,
             kl=kl,
             ku=ku,
+            transposed=transposed,
             sel_b=np.flatnonzero(in_b),
-            pos_b=j[in_b] * ldab + (kl + ku + diff),
+            pos_b=band_col * ldab + (kl + ku + diff),
             sel_f=sel_f,
             # column 0 of the right-hand sides is b; free unknown f is column f + 1
             pos_f=(fp[sel_f] + 1) * m + i[sel_f],
@@ -267,7 +274,9 @@ class BasisQP:
             # keyed by this A's pattern (a later QP's pattern may differ from the first's)
             self._key = self.cache.key(self.var_node, self.row_node, A)
             self.cache.put(self._key, basis)
-        _log.debug("basis QP: %d free unknowns, A_B band kl=%d ku=%d", len(free), kl, ku)
+        _log.debug(
+            "basis QP: %d free unknowns, A_B%s band kl=%d ku=%d", len(free), "ᵀ" if transposed else "", kl, ku
+        )
 
     def _use(self, A: sp.csc_matrix, basis: Basis) -> None:
         self.basis = basis
@@ -288,10 +297,11 @@ class BasisQP:
             _log.debug("basis LU singular (info %d)", info)
             return None
         trs = sla.lapack.dgbtrs
+        flip = int(B.transposed)
 
         def solve(v: np.ndarray, trans: int = 0) -> np.ndarray:
             with band_threads(kl, ku):
-                return trs(lub, kl, ku, v, piv, trans=trans, overwrite_b=True)[0]
+                return trs(lub, kl, ku, v, piv, trans=trans ^ flip, overwrite_b=True)[0]
 
         return solve, lambda v: solve(v, 1)
 
