@@ -424,9 +424,10 @@ def _optimized(
 
 def _next_grid(t, u, est, err: float, acc: AccuracyOptions) -> np.ndarray:
     """The next level's grid: where the controls oscillate the plan is an artefact of
-    unresolved fast modes and its defects predict nothing, so every step is halved;
+    unresolved fast modes and its defects predict nothing, so every step is halved (as
+    where the defect check itself diverged);
     otherwise the split with the fewest nodes whose predicted error meets the tolerance."""
-    if est.oscillations:
+    if est.oscillations or est.unbounded:
         return grid_from_steps(t, np.diff(t) / 2)
     return refined_grid(
         t, est.contributions, est.output_slices, acc.tolerance, uniform=acc.refinement == "uniform"

@@ -9,8 +9,10 @@ import pytest
 from factories import SERIAL_TASK, serial_task
 
 import ffplanner
+from ffplanner.analysis import accuracy
 from ffplanner.analysis.accuracy import AccuracyOptions, defects, estimate, oscillations
 from ffplanner.analysis.refine import grid_from_steps, refined_grid
+from ffplanner.analysis.refine_reasons import given_grid_note
 from ffplanner.analysis.replay import ReplayOptions, replay
 from ffplanner.cli import main
 from ffplanner.errors import ConfigError
@@ -44,6 +46,25 @@ def test_defects_are_third_order():
         r = ffplanner.plan(serial_task(nodes=n))
         worst.append(np.abs(defects(system, r.t, r.q, r.v, r.u)[:, : system.nv]).max())
     assert 5.0 < worst[0] / worst[1] < 11.0, worst
+
+
+def test_a_diverging_defect_check_makes_the_estimate_infinite(serial60, monkeypatch):
+    """Where the RK4 check overflows (modes it cannot resolve), the estimate is inf, not
+    nan (a nan compares as under any tolerance, and ``max`` drops it), and says where."""
+    r = serial60
+    system = serial_task().problem.system
+    v = r.v.copy()
+    v[30] = 1e300  # the interval from node 30 overflows
+    d = defects(system, r.t, r.q, v, r.u)
+    assert np.isinf(d[30]).all() and np.isfinite(np.delete(d, 30, axis=0)).all()
+    # the estimate of the plan itself, with that interval's check diverging
+    monkeypatch.setattr(accuracy, "defects", lambda s, t, q, v_, u: defects(s, t, q, v, u))
+    est = estimate(system, r.t, r.q, r.v, r.u)
+    assert est.unbounded == [30]
+    assert all(val == np.inf for val in est.estimated_output_error.values())
+    assert all(node == est.unbounded[0] + 1 for node, _ in est.worst.values())
+    note = given_grid_note(est, np.inf, 0.15)
+    assert note is not None and f"first from node {est.unbounded[0]}" in note
 
 
 def test_every_plan_reports_its_accuracy(serial60):

@@ -143,6 +143,9 @@ class Estimate:
         error: the propagated output error per node and named output (N, n_outputs).
         oscillations: the controls whose zig-zag ratio exceeds the limit.
         zigzag: every control's zig-zag ratio.
+        unbounded: the intervals whose defect check diverged (:func:`ffplanner.analysis.
+            defects.defects`); the estimate is then ``inf`` and the defects elsewhere
+            predict nothing about a refined grid.
     """
 
     estimated_output_error: dict[str, float]
@@ -155,6 +158,7 @@ class Estimate:
     error: np.ndarray
     zigzag: dict[str, float] = field(default_factory=dict)
     oscillations: list[Oscillation] = field(default_factory=list)
+    unbounded: list[int] = field(default_factory=list)
 
     def ratio(self, tolerance: float) -> float:
         """The largest estimated output error relative to ``tolerance``."""
@@ -169,6 +173,7 @@ class Estimate:
             "open_loop_amplification": self.amplification,
             "zigzag": dict(self.zigzag),
             "oscillations": [vars(o) for o in self.oscillations],
+            "unbounded_intervals": list(self.unbounded),
         }
 
 
@@ -205,6 +210,8 @@ def estimate(
     nv = system.nv
     N = len(t)
     delta = defects(system, t, q, v, u)
+    unbounded = np.flatnonzero(~np.isfinite(delta).all(axis=1))
+    delta[unbounded] = 0.0  # propagated as if exact; the estimate is inf below
     Jy = _output_jacobians(system, q)
     if system.nlam:
         # closed loops: no linearization of the constrained dynamics here; the defects
@@ -234,7 +241,13 @@ def estimate(
     worst = {name: (int(k), float(t[k])) for name, k in zip(names, worst_node, strict=True)}
     contrib = _contributions(Phi, delta, Jy, N, [int(k) for k in worst_node])
     zz, osc = oscillations(t, u, list(system.actuated), zigzag_limit)
-    return Estimate(est, worst, contrib, slices, propagation, float(rate), amp, error, zz, osc)
+    if len(unbounded):
+        k = int(unbounded[0]) + 1
+        est = dict.fromkeys(names, float("inf"))
+        worst = dict.fromkeys(names, (k, float(t[k])))
+        error[k:] = np.inf
+    bad = [int(i) for i in unbounded]
+    return Estimate(est, worst, contrib, slices, propagation, float(rate), amp, error, zz, osc, bad)
 
 
 def _contributions(

@@ -92,7 +92,16 @@ def _rk4(f: _Batch, idx: np.ndarray, v0: np.ndarray, h: np.ndarray, m: int):
 def defects(system: System, t: np.ndarray, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Per-interval defects ``δ_k = (q̃_{k+1} ⊖ q_{k+1}, ṽ_{k+1} − v_{k+1})`` (N-1, 2 nv)
     [m or rad, m/s or rad/s]: the true dynamics from the planned state at ``t_k`` under
-    the planned (piecewise linear) controls, against the planned state at ``t_{k+1}``."""
+    the planned (piecewise linear) controls, against the planned state at ``t_{k+1}``.
+    ``inf`` on an interval whose RK4 diverged even at MAX_SUBSTEPS sub-steps (modes
+    faster than about ``2.8 MAX_SUBSTEPS / h_k``, which the plan cannot resolve either)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = _defects(system, t, q, v, u)
+    out[~np.all(np.isfinite(out), axis=1)] = np.inf
+    return out
+
+
+def _defects(system: System, t: np.ndarray, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
     t, q, v, u = (np.asarray(a, dtype=float) for a in (t, q, v, u))
     N = len(t)
     if system.is_euclidean:

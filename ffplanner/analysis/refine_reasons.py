@@ -5,6 +5,7 @@ oscillating controls, and the refined level whose solve failed (docs/accuracy.md
 from __future__ import annotations
 
 from ffplanner.analysis.accuracy import AccuracyOptions
+from ffplanner.analysis.defects import MAX_SUBSTEPS
 
 #: steps resolve a zero-dynamics mode of rate ω when h ω <= this
 RESOLVED = 0.5
@@ -58,18 +59,31 @@ def unresolved_reason(est, err, acc, why, system, advice, rest=None) -> str:
             )
     for o in est.oscillations:
         parts.append(f"control '{o.actuator}' oscillates from node to node ({o.describe(acc.zigzag_limit)})")
+    if est.unbounded:
+        parts.append(unbounded_note(est))
     return "; ".join(parts) + fast_mode_step(advice)
 
 
 def given_grid_note(est, err: float, limit: float) -> str | None:
     """With the grid fixed by the user (tolerance 0) oscillation is reported, loudly,
     with its figures, but the status stays the SQP's."""
-    if not est.oscillations:
-        return None
-    return "; ".join(
+    parts = [
         f"control '{o.actuator}' oscillates from node to node on the given grid "
         f"({o.describe(limit)}); the estimated output error is {err:.3g}: refine the grid (--tol)"
         for o in est.oscillations
+    ]
+    if est.unbounded:
+        parts.append(unbounded_note(est))
+    return "; ".join(parts) or None
+
+
+def unbounded_note(est) -> str:
+    """The intervals on which the defect check diverged, in words."""
+    k = est.unbounded[0]
+    return (
+        f"the accuracy check diverged on {len(est.unbounded)} intervals (the first from node {k}): "
+        f"modes faster than its RK4 with {MAX_SUBSTEPS} sub-steps resolves, so the estimate is unbounded: "
+        "refine the grid (--tol)"
     )
 
 
