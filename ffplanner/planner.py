@@ -16,6 +16,7 @@ from ffplanner.analysis.refine_reasons import (
     failed_level_reason,
     fastest_mode,
     given_grid_note,
+    persistent_oscillation,
     unresolved_reason,
 )
 from ffplanner.errors import ConfigError
@@ -110,6 +111,8 @@ def plan(
     # that fails returns (unresolved), rather than the failed iterate
     coarser: tuple[Result, Estimate, float] | None = None
     halved_tried = False  # the coarser plan's grid with every step halved, after a failure
+    # consecutive levels whose controls oscillate: (nodes, largest zig-zag, h_max ω_max)
+    oscillating: list[tuple[int, float, float]] = []
     while True:
         if level_callback is not None:
             hz = problem.reference.horizon
@@ -202,8 +205,15 @@ def plan(
         if not accuracy.refine:
             reason = given_grid_note(est, err, accuracy.zigzag_limit)
         elif err > accuracy.tolerance or est.oscillations:
+            zigzags = [o.ratio for o in est.oscillations if o.ratio > accuracy.zigzag_limit]
+            if zigzags:  # (a burst alone is not a zig-zag that halving should shrink)
+                hw = fastest_mode(advice) * float(np.diff(result.t).max())
+                oscillating.append((nlp.N, max(zigzags), hw))
+            else:
+                oscillating.clear()
             new_t = _next_grid(result.t, result.u, est, err, accuracy)
-            why = cap_reason(accuracy, len(levels), len(new_t), elapsed)
+            persistent = persistent_oscillation(oscillating, nlp.options.scheme.rho_inf)
+            why = persistent or cap_reason(accuracy, len(levels), len(new_t), elapsed)
             if why is None:
                 previous = (result.t, est) if est.oscillations else None
                 if not est.oscillations:
@@ -212,7 +222,9 @@ def plan(
                 # an oscillating plan is an artefact: no start for the finer grid
                 warm = None if est.oscillations else WarmStart.from_iterate(nlp, x)
                 continue
-            reason = unresolved_reason(est, err, accuracy, why, model_system, advice, problem.rest)
+            # a persistent oscillation is not the fast mode's step: no step advice
+            step_advice = None if persistent else advice
+            reason = unresolved_reason(est, err, accuracy, why, model_system, step_advice, problem.rest)
             result.status = Status.UNRESOLVED
         elif len(levels) > 1:
             result, est = _optimized(

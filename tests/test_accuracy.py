@@ -6,7 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from factories import SERIAL_TASK, serial_task
+from factories import ROOT, SERIAL_TASK, serial_task
 
 import ffplanner
 from ffplanner.analysis import accuracy
@@ -184,3 +184,30 @@ def test_accuracy_options_are_validated():
             AccuracyOptions(**bad)
     with pytest.raises(ConfigError, match="--tol"):
         serial_task(tol=-1.0)
+
+
+def test_persistent_oscillation_is_told_apart_from_an_unresolved_mode():
+    """Two oscillating levels that both resolve the zero dynamics and whose zig-zag did
+    not halve: the scheme's own oscillation (refinement stops); otherwise not."""
+    from ffplanner.analysis.refine_reasons import persistent_oscillation
+
+    assert persistent_oscillation([(100, 1.7, 0.3)], 1.0) is None
+    assert persistent_oscillation([(100, 1.7, 0.6), (199, 1.7, 0.3)], 1.0) is None  # coarse unresolved
+    assert persistent_oscillation([(100, 1.7, 0.0), (199, 1.7, 0.0)], 1.0) is None  # no advice
+    assert persistent_oscillation([(100, 1.7, 0.3), (199, 0.8, 0.15)], 1.0) is None  # it shrinks
+    why = persistent_oscillation([(100, 1.7, 0.3), (199, 1.1, 0.15)], 1.0)
+    assert why is not None and "rho_inf = 1" in why and "199" in why
+    other = persistent_oscillation([(100, 1.7, 0.3), (199, 1.1, 0.15)], 0.5)
+    assert other is not None and "rho_inf = 1" not in other
+
+
+def test_rho_inf_one_oscillation_ends_unresolved_early():
+    """ρ∞ = 1 on the UR5 with its elastic elbow: the controls zig-zag on every grid (the
+    scheme leaves its highest frequency undamped), so refinement stops as soon as two
+    grids that resolve the zero dynamics show it, not at the node cap (3777 nodes, 9 s
+    before), and says why."""
+    task = ffplanner.load_task(ROOT / "robots" / "ur5_elastic" / "task.yaml").override(rho_inf=1.0)
+    r = ffplanner.plan(task)
+    assert r.status is Status.UNRESOLVED
+    assert r.accuracy is not None and len(r.t) < 1000
+    assert "did not shrink with the step" in r.accuracy.reason and "rho_inf < 1" in r.accuracy.reason

@@ -9,6 +9,33 @@ from ffplanner.analysis.defects import MAX_SUBSTEPS
 
 #: steps resolve a zero-dynamics mode of rate ω when h ω <= this
 RESOLVED = 0.5
+#: an oscillation that keeps more than this fraction of its zig-zag when every step is
+#: halved, on grids that resolve the zero dynamics, is the scheme's own, not a fast
+#: mode the grid misses: further halvings keep it (the Kinova with ρ∞ = 1: zig-zag 1.75
+#: from 317 to 2529 nodes, 16 s to the node cap)
+PERSISTENT = 0.5
+
+
+def persistent_oscillation(history: list[tuple[int, float, float]], rho_inf: float) -> str | None:
+    """Why refinement stops when the last two levels of ``history`` — consecutive
+    oscillating levels as ``(nodes, largest zig-zag ratio, h_max ω_max)`` — both resolve
+    the zero dynamics (``0 < h ω <= RESOLVED``: with no advice there is no such claim) and
+    the oscillation did not shrink below PERSISTENT of the coarser level's; else None."""
+    if len(history) < 2:
+        return None
+    (n0, z0, hw0), (n1, z1, hw1) = history[-2:]
+    if not (0 < hw0 <= RESOLVED and 0 < hw1 <= RESOLVED) or z1 < PERSISTENT * z0:
+        return None
+    hint = (
+        "rho_inf = 1 leaves the scheme's highest frequency undamped: use rho_inf < 1 (0.5 is the default)"
+        if rho_inf >= 1.0
+        else "a smaller rho_inf or scheme.stabilized damps it more"
+    )
+    return (
+        f"a grid whose oscillation did not shrink with the step (zig-zag {z0:.3g} at {n0} nodes, "
+        f"{z1:.3g} at {n1}), though both grids resolve the zero dynamics (h ω <= {max(hw0, hw1):.2g}): "
+        f"it is the time scheme's own oscillation, not a mode the grid misses; {hint}"
+    )
 
 
 def cap_reason(acc: AccuracyOptions, levels: int, nodes: int, elapsed: float) -> str | None:
