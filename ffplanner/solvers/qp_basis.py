@@ -150,7 +150,9 @@ class BasisQP:
                 if free is not None:
                     self._build_basis(A, free)
         if self.usable and self.basis is not None and self._same_pattern(A):
-            sol = self._solve_basis(H, g, A, b, inertia_correction, inertia_tol)
+            # an ill-conditioned A_B overflows Z: the residual check hands it to the KKT LU
+            with np.errstate(over="ignore", invalid="ignore"):
+                sol = self._solve_basis(H, g, A, b, inertia_correction, inertia_tol)
             if sol is not None:
                 self.basis_solves += 1
                 sol.time_s = time.perf_counter() - t0
