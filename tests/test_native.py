@@ -108,3 +108,20 @@ def test_plans_agree_with_and_without_the_extension(monkeypatch):
     assert compiled.iterations == python.iterations
     assert np.allclose(compiled.u, python.u, rtol=1e-9, atol=1e-9 * np.abs(python.u).max())
     assert abs(compiled.objective - python.objective) <= 1e-12 * abs(python.objective)
+
+
+@pytest.mark.parametrize("robot", [*ROBOTS, "ur5 relative", "serial_cart_continuous"])
+def test_batched_output_second_derivatives_are_the_per_node_ones(robot, monkeypatch):
+    """The stabilized rows' ``∂(J v)/∂q`` and ``Σ w_i ∇²y_i``: all nodes at once (the
+    orientation and relative rows' central differences in one compiled call) against
+    node by node in Python."""
+    system = _system(robot)
+    Q, V, _ = _states(system, 9, seed=5)
+    W = np.random.default_rng(6).standard_normal((9, system.ny))
+    dJv, H = system.kinematics.second_derivatives_all(Q, V, W)
+    monkeypatch.setattr(native, "EXTENSION", None)
+    for k in range(len(Q)):
+        dJv_k, H_k = system.output_second_derivatives(Q[k], V[k], W[k])
+        # the same central differences of Jacobians equal to 1e-13: their rounding / 2e-6
+        assert np.allclose(dJv[k], dJv_k, rtol=0.0, atol=1e-7 * max(1.0, np.abs(dJv_k).max()))
+        assert np.allclose(H[k], H_k, rtol=0.0, atol=1e-7 * max(1.0, np.abs(H_k).max()))

@@ -399,6 +399,11 @@ class AbsoluteSystem:
         dJv = np.array([self.output_hessian(q, eye[i]) @ v for i in range(self.ny)])
         return dJv.reshape(self.ny, self.nv), self.output_hessian(q, w)
 
+    def output_second_derivatives_all(self, Q, V, W):
+        """:meth:`output_second_derivatives` of every node: (N, ny, nv), (N, nv, nv)."""
+        pairs = [self.output_second_derivatives(q, v, w) for q, v, w in zip(Q, V, W, strict=True)]
+        return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
+
     # -------------------------------------------------------------- maps
     def from_minimal(self, qm: np.ndarray) -> np.ndarray:
         """Absolute coordinates of the minimal configuration ``qm`` (nq_min,)."""

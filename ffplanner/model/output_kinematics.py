@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from ffplanner import native
 from ffplanner.model.spec import Output
 from ffplanner.native import OutputSpec
 
@@ -103,37 +104,75 @@ class OutputKinematics:
         """``∂(J_y(q) v)/∂q`` (ny, nv) and ``Σ_i w_i ∂²y_i/∂q²`` (nv, nv) from one
         kinematic-Hessian pass (the stabilized servo rows need both); orientation and
         relative rows by central differences of their analytic Jacobian."""
+        dJv, H = self.second_derivatives_all(q[None], v[None], w[None], step)
+        return dJv[0], H[0]
+
+    def second_derivatives_all(
+        self, Q: np.ndarray, V: np.ndarray, W: np.ndarray, step: float = 1e-6
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`second_derivatives` at every row of ``Q`` (N, nq), ``V``, ``W``: shapes
+        (N, ny, nv) and (N, nv, nv). The kinematic Hessians node by node; the central
+        differences of all nodes' orientation and relative rows from one batch of
+        perturbed configurations (:meth:`jacobians_at`), in the compiled loop where it is
+        built (2 nv output Jacobians per node were most of a stabilized iteration)."""
         model, data = self.model, self.data
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        pin.computeJointKinematicHessians(model, data, q)
-        dJv = np.zeros((self.ny, self.nv))
-        H = np.zeros((self.nv, self.nv))
-        rot_rows: list[int] = []
-        i = 0
-        for o in self.outputs:
-            if not o.plain:
-                rot_rows.extend(range(i, i + o.size))
-                i += o.size
-                continue
-            Hk = pin.getFrameKinematicHessian(model, data, o.frame_id, pin.LOCAL_WORLD_ALIGNED)
-            Hk = Hk.ravel(order="C").reshape((6, self.nv, self.nv), order="F")
-            for r in o.rows:  # Hk[r, j, k] = ∂J[r, j]/∂q_k
-                dJv[i] = v @ Hk[r]
-                H += w[i] * Hk[r]
-                i += 1
-        if rot_rows:
-            rows = np.array(rot_rows)
-            for j in range(self.nv):
-                e = np.zeros(self.nv)
-                e[j] = step
-                dJ = (
-                    self.output_and_jacobian(pin.integrate(model, q, e))[1]
-                    - self.output_and_jacobian(pin.integrate(model, q, -e))[1]
-                )[rows] / (2 * step)
-                dJv[rows, j] = dJ @ v
-                H[:, j] += w[rows] @ dJ
-        return dJv, 0.5 * (H + H.T)
+        N, nv = len(Q), self.nv
+        dJv = np.zeros((N, self.ny, nv))
+        H = np.zeros((N, nv, nv))
+        plain = [(o, sl, rows) for o, sl, rows in self.slots if rows is not None]
+        for k in range(N) if plain else ():
+            pin.computeJointJacobians(model, data, Q[k])
+            pin.updateFramePlacements(model, data)
+            pin.computeJointKinematicHessians(model, data, Q[k])
+            for o, sl, rows in plain:
+                Hk = pin.getFrameKinematicHessian(model, data, o.frame_id, pin.LOCAL_WORLD_ALIGNED)
+                Hk = Hk.ravel(order="C").reshape((6, nv, nv), order="F")[rows]  # ∂J[r, j]/∂q_n
+                dJv[k, sl] = np.einsum("j,rjn->rn", V[k], Hk)
+                H[k] += np.tensordot(W[k, sl], Hk, axes=1)
+        rot = np.array(
+            [i for _, sl, rows in self.slots if rows is None for i in range(sl.start, sl.stop)], int
+        )
+        if rot.size:
+            E = step * np.eye(nv)
+            if model.nq == nv:  # vector-space coordinates: q ⊕ e = q + e
+                Qp, Qm = (Q[:, None, :] + E).reshape(-1, nv), (Q[:, None, :] - E).reshape(-1, nv)
+            else:
+                Qp = np.array([pin.integrate(model, q, e) for q in Q for e in E])
+                Qm = np.array([pin.integrate(model, q, -e) for q in Q for e in E])
+            dJ = (self.jacobians_at(Qp)[:, rot] - self.jacobians_at(Qm)[:, rot]) / (2 * step)
+            dJ = dJ.reshape(N, nv, len(rot), nv)  # dJ[k, j, r, n] = ∂J[r, n]/∂q_j at node k
+            dJv[:, rot, :] = np.einsum("kjrn,kn->krj", dJ, V)
+            H += np.einsum("kr,kjrn->knj", W[:, rot], dJ)
+        return dJv, 0.5 * (H + H.transpose(0, 2, 1))
+
+    def jacobians_at(self, Q: np.ndarray) -> np.ndarray:
+        """``∂y/∂q`` at every row of ``Q`` (n, nq): shape (n, ny, nv), in one compiled call
+        where it is built (its RNEA terms at ``v = a = 0`` are discarded)."""
+        n, nv = len(Q), self.nv
+        JY = np.empty((n, self.ny, nv))
+        spec = self.native_spec
+        if spec is not None and native.available():
+            zero = np.zeros((n, nv))
+            DQ, DV, M = (np.empty((n, nv, nv)) for _ in range(3))
+            Qc = np.ascontiguousarray(Q, dtype=float)
+            native.evaluate_nodes(
+                self.model,
+                self.data,
+                Qc,
+                zero,
+                zero,
+                DQ,
+                DV,
+                M,
+                np.empty((n, nv)),
+                np.empty((n, self.ny)),
+                JY,
+                spec,
+            )
+        else:
+            for k in range(n):
+                JY[k] = self.output_and_jacobian(Q[k])[1]
+        return JY
 
     def velocity_drift(self, q: np.ndarray, v: np.ndarray, step: float = 1e-6) -> np.ndarray:
         """``J̇ v`` for the outputs (acceleration of ``y`` at ``qdd = 0``), shape (ny,)

@@ -397,6 +397,10 @@ class System:
         (:meth:`ffplanner.model.output_kinematics.OutputKinematics.second_derivatives`)."""
         return self.kinematics.second_derivatives(q, v, w, step)
 
+    def output_second_derivatives_all(self, Q, V, W) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`output_second_derivatives` of every node: (N, ny, nv), (N, nv, nv)."""
+        return self.kinematics.second_derivatives_all(Q, V, W)
+
     def frame_velocity_drift(self, q: np.ndarray, v: np.ndarray, step: float = 1e-6) -> np.ndarray:
         """``J̇ v`` for the outputs (acceleration of ``y`` at ``qdd = 0``), shape (ny,)
         [m/s² or rad/s²]."""

@@ -54,17 +54,10 @@ class ServoRows:
         J, s = data.jac, P.slices
         J[s["servo_q"]] = data.Jy.ravel()
         if self.stabilized:
-            for k in range(self.layout.N):
-                data.dJv[k], data.Hggl[k] = self.system.output_second_derivatives(
-                    z["q"][k], z["v"][k], z["ggl"][k]
-                )
+            data.dJv[:], data.Hggl[:] = self.system.output_second_derivatives_all(z["q"], z["v"], z["ggl"])
             J[s["servo_v_v"]] = data.Jy.ravel()
             J[s["servo_v_q"]] = data.dJv.ravel()
 
     def curvature(self, z: dict[str, np.ndarray], nu: np.ndarray) -> np.ndarray:
         """``∇²(ν_kᵀ y(q_k))`` of every node, shape (N, nv, nv)."""
-        nv = self.layout.nv
-        out = np.empty((self.layout.N, nv, nv))
-        for k in range(self.layout.N):
-            out[k] = self.system.output_hessian(z["q"][k], nu[k])
-        return out
+        return self.system.output_second_derivatives_all(z["q"], np.zeros_like(z["v"]), nu)[1]
