@@ -306,3 +306,20 @@ def test_redundant_panda_meets_the_bars_with_default_settings():
     assert r.accuracy.estimated_output_error["hand"] <= 1e-4
     assert np.all(midpoint_zigzag(r.u) <= 0.15), midpoint_zigzag(r.u)
     assert_pd_bars(r, task, ["hand"])
+
+
+def test_a_packaged_urdfs_warnings_are_given_once_per_process(monkeypatch, caplog):
+    """The SO-101 of example-robot-data has links with a zero inertia: a warning (it is
+    package data), and only once when a script loads the robot again."""
+    import logging
+
+    from ffplanner.model import model_check
+    from ffplanner.model.load import load_system
+
+    monkeypatch.setattr(model_check, "_WARNED", set())
+    out = {"tool": {"frame": "gripper_frame_link", "components": ["x", "y", "z"]}}
+    with caplog.at_level(logging.WARNING, logger="ffplanner.model.model_check"):
+        for _ in range(2):
+            load_system("so101", {"elbow_flex": {"stiffness": 10.0}}, out, locked={"gripper": 0.0})
+    hits = [r.getMessage() for r in caplog.records if "gripper_frame_link" in r.getMessage()]
+    assert len(hits) >= 1 and len(hits) == len(set(hits)), hits

@@ -61,11 +61,19 @@ def _packaged(path: Path) -> bool:
         return False
 
 
+#: the warnings already given in this process: a packaged URDF loaded again (a script
+#: that plans several tasks of one robot) says the same things once
+_WARNED: set[tuple[str, str]] = set()
+
+
 def _implausible(message: str, path: Path, strict: bool) -> None:
-    """A finding that is an error for a user's URDF and a warning for a packaged one."""
+    """A finding that is an error for a user's URDF and a warning (once per process) for a
+    packaged one."""
     if strict:
         raise ModelError(message, file=path)
-    _log.warning("%s: %s", path, message)
+    if (str(path), message) not in _WARNED:
+        _WARNED.add((str(path), message))
+        _log.warning("%s: %s", path, message)
 
 
 def _floats(text: str | None, n: int, what: str, path: Path, default: str | None = None) -> list[float]:
