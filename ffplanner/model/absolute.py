@@ -404,6 +404,10 @@ class AbsoluteSystem:
         pairs = [self.output_second_derivatives(q, v, w) for q, v, w in zip(Q, V, W, strict=True)]
         return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
 
+    def output_hessians_all(self, Q, W):
+        """:meth:`output_hessian` of every node, (N, nv, nv)."""
+        return np.array([self.output_hessian(q, w) for q, w in zip(Q, W, strict=True)])
+
     # -------------------------------------------------------------- maps
     def from_minimal(self, qm: np.ndarray) -> np.ndarray:
         """Absolute coordinates of the minimal configuration ``qm`` (nq_min,)."""

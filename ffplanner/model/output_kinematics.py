@@ -28,6 +28,12 @@ class OutputKinematics:
         for o in self.outputs:
             self.slots.append((o, slice(i, i + o.size), np.array(o.rows) if o.plain else None))
             i += o.size
+        # the rows of y whose second derivatives come from the kinematic Hessians (world
+        # positions), and the others (central differences of their analytic Jacobian)
+        self._plain = [(o, sl, rows) for o, sl, rows in self.slots if rows is not None]
+        self._fd_rows = np.array(
+            [i for _, sl, rows in self.slots if rows is None for i in range(sl.start, sl.stop)], int
+        )
         #: for outputs that are all world-frame positions, what the batched node
         #: evaluation needs (:meth:`_fast_position_setup`); ``None`` otherwise
         self.fast_positions = self._fast_position_setup()
@@ -119,7 +125,7 @@ class OutputKinematics:
         N, nv = len(Q), self.nv
         dJv = np.zeros((N, self.ny, nv))
         H = np.zeros((N, nv, nv))
-        plain = [(o, sl, rows) for o, sl, rows in self.slots if rows is not None]
+        plain, rot = self._plain, self._fd_rows
         for k in range(N) if plain else ():
             pin.computeJointJacobians(model, data, Q[k])
             pin.updateFramePlacements(model, data)
@@ -129,9 +135,6 @@ class OutputKinematics:
                 Hk = Hk.ravel(order="C").reshape((6, nv, nv), order="F")[rows]  # ∂J[r, j]/∂q_n
                 dJv[k, sl] = np.einsum("j,rjn->rn", V[k], Hk)
                 H[k] += np.tensordot(W[k, sl], Hk, axes=1)
-        rot = np.array(
-            [i for _, sl, rows in self.slots if rows is None for i in range(sl.start, sl.stop)], int
-        )
         if rot.size:
             E = step * np.eye(nv)
             if model.nq == nv:  # vector-space coordinates: q ⊕ e = q + e
@@ -139,7 +142,8 @@ class OutputKinematics:
             else:
                 Qp = np.array([pin.integrate(model, q, e) for q in Q for e in E])
                 Qm = np.array([pin.integrate(model, q, -e) for q in Q for e in E])
-            dJ = (self.jacobians_at(Qp)[:, rot] - self.jacobians_at(Qm)[:, rot]) / (2 * step)
+            J = self.jacobians_at(np.concatenate([Qp, Qm]))[:, rot]  # one batch for both sides
+            dJ = (J[: len(Qp)] - J[len(Qp) :]) / (2 * step)
             dJ = dJ.reshape(N, nv, len(rot), nv)  # dJ[k, j, r, n] = ∂J[r, n]/∂q_j at node k
             dJv[:, rot, :] = np.einsum("kjrn,kn->krj", dJ, V)
             H += np.einsum("kr,kjrn->knj", W[:, rot], dJ)

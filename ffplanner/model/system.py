@@ -401,6 +401,10 @@ class System:
         """:meth:`output_second_derivatives` of every node: (N, ny, nv), (N, nv, nv)."""
         return self.kinematics.second_derivatives_all(Q, V, W)
 
+    def output_hessians_all(self, Q, W) -> np.ndarray:
+        """:meth:`output_hessian` of every node, (N, nv, nv)."""
+        return self.kinematics.second_derivatives_all(Q, np.zeros((len(Q), self.nv)), W)[1]
+
     def frame_velocity_drift(self, q: np.ndarray, v: np.ndarray, step: float = 1e-6) -> np.ndarray:
         """``J̇ v`` for the outputs (acceleration of ``y`` at ``qdd = 0``), shape (ny,)
         [m/s² or rad/s²]."""

@@ -60,4 +60,4 @@ class ServoRows:
 
     def curvature(self, z: dict[str, np.ndarray], nu: np.ndarray) -> np.ndarray:
         """``∇²(ν_kᵀ y(q_k))`` of every node, shape (N, nv, nv)."""
-        return self.system.output_second_derivatives_all(z["q"], np.zeros_like(z["v"]), nu)[1]
+        return self.system.output_hessians_all(z["q"], nu)
