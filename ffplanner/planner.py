@@ -16,6 +16,7 @@ from ffplanner.analysis.refine_reasons import (
     failed_level_reason,
     fastest_mode,
     given_grid_note,
+    mode_step,
     persistent_oscillation,
     unresolved_reason,
 )
@@ -135,7 +136,7 @@ def plan(
             # whose controls zig-zag: a finer grid is the cure, as for a converged one
             _, osc = oscillations(result.t, result.u, list(model_system.actuated), accuracy.zigzag_limit)
             new_t = grid_from_steps(result.t, np.diff(result.t) / 2)
-            fast = fastest_mode(advice) * float(np.diff(result.t).max()) > RESOLVED
+            fast = mode_step(advice, result.t) > RESOLVED
             if (
                 accuracy.refine
                 and (osc or fast)
@@ -207,8 +208,7 @@ def plan(
         elif err > accuracy.tolerance or est.oscillations:
             zigzags = [o.ratio for o in est.oscillations if o.ratio > accuracy.zigzag_limit]
             if zigzags:  # (a burst alone is not a zig-zag that halving should shrink)
-                hw = fastest_mode(advice) * float(np.diff(result.t).max())
-                oscillating.append((nlp.N, max(zigzags), hw))
+                oscillating.append((nlp.N, max(zigzags), mode_step(advice, result.t)))
             else:
                 oscillating.clear()
             new_t = _next_grid(result.t, result.u, est, err, accuracy)
@@ -297,9 +297,7 @@ def _solve_level(
         nlp.horizon_advice = check_horizon(nlp, x0)
     sequence: list[dict] = []
     if sequence_cold and warm is None and nlp.N > _SEQUENCE_NODES and nlp.horizon_advice is not None:
-        t = np.asarray(nlp.t)
-        stiff = fastest_mode(nlp.horizon_advice.as_dict()) * float(np.diff(t).max())
-        if stiff > _SEQUENCE_STIFF:
+        if mode_step(nlp.horizon_advice.as_dict(), np.asarray(nlp.t)) > _SEQUENCE_STIFF:
             x0 = _sequenced_start(problem, options, solver, callback, nlp, x0, sequence)
     setup = time.perf_counter() - t0
     _log.info(

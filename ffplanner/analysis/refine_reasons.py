@@ -4,6 +4,8 @@ oscillating controls, and the refined level whose solve failed (docs/accuracy.md
 
 from __future__ import annotations
 
+import numpy as np
+
 from ffplanner.analysis.accuracy import AccuracyOptions
 from ffplanner.analysis.defects import MAX_SUBSTEPS
 
@@ -57,6 +59,12 @@ def fastest_mode(advice) -> float:
         abs(complex(*ev)) for key in ("eigenvalues_start", "eigenvalues_end") for ev in advice.get(key, [])
     ]
     return max(rates, default=0.0)
+
+
+def mode_step(advice, t) -> float:
+    """``h_max ω_max``: the grid ``t``'s longest step [s] times the fastest zero-dynamics
+    mode [1/s] (0 without the advice); the grid resolves the mode when it is <= RESOLVED."""
+    return fastest_mode(advice) * float(np.diff(t).max())
 
 
 def fast_mode_step(advice) -> str:
