@@ -212,7 +212,7 @@ def plan(
             else:
                 oscillating.clear()
             new_t = _next_grid(result.t, result.u, est, err, accuracy)
-            persistent = persistent_oscillation(oscillating, nlp.options.scheme.rho_inf)
+            persistent = persistent_oscillation(oscillating, nlp.options.scheme.rho_inf, accuracy.max_nodes)
             why = persistent or cap_reason(accuracy, len(levels), len(new_t), elapsed)
             if why is None:
                 previous = (result.t, est) if est.oscillations else None

@@ -199,6 +199,36 @@ def test_persistent_oscillation_is_told_apart_from_an_unresolved_mode():
     assert why is not None and "rho_inf = 1" in why and "199" in why
     other = persistent_oscillation([(100, 1.7, 0.3), (199, 1.1, 0.15)], 0.5)
     assert other is not None and "rho_inf = 1" not in other
+    # unresolved grids: with ρ∞ = 1 only when halving would not resolve within the cap
+    coarse = [(200, 1.5, 9.6), (399, 0.9, 4.8)]  # 4.8 / 0.5 -> four halvings, 6369 nodes
+    assert persistent_oscillation(coarse, 1.0, max_nodes=6369) is None
+    assert persistent_oscillation(coarse, 0.5, max_nodes=4000) is None
+    assert persistent_oscillation([(200, 1.5, 9.6), (399, 0.7, 4.8)], 1.0, max_nodes=4000) is None
+    capped = persistent_oscillation(coarse, 1.0, max_nodes=4000)
+    assert capped is not None and "6369 nodes" in capped and "rho_inf < 1" in capped
+
+
+def test_resolving_nodes_counts_the_halvings():
+    from ffplanner.analysis.refine_reasons import resolving_nodes
+
+    assert resolving_nodes(101, 0.4) == 101
+    assert resolving_nodes(101, 0.6) == 201
+    assert resolving_nodes(101, 2.0) == 401
+    assert resolving_nodes(101, 2.01) == 801
+
+
+@pytest.mark.slow
+def test_rho_inf_one_on_a_stiff_chain_ends_unresolved_before_the_fine_grids():
+    """ρ∞ = 1 on the 7-link chain (zero dynamics up to ~950 1/s): the zig-zag stays on
+    200 and 399 nodes, and only a grid of about 6400 nodes would resolve the zero
+    dynamics, over the cap; before, refinement went on to 3185 nodes, where the SQP
+    failed (line_search_failed, 150 s). Now: unresolved on the coarse grids, with why."""
+    task = ffplanner.load_task(ROOT / "robots" / "chain7_elastic" / "task.yaml").override(rho_inf=1.0)
+    r = ffplanner.plan(task)
+    assert r.status is Status.UNRESOLVED
+    assert r.accuracy is not None and len(r.t) < 1000
+    assert "rho_inf < 1" in r.accuracy.reason and "accuracy.max_nodes" in r.accuracy.reason
+    assert r.accuracy.oscillations
 
 
 def test_rho_inf_one_oscillation_ends_unresolved_early():

@@ -4,6 +4,8 @@ oscillating controls, and the refined level whose solve failed (docs/accuracy.md
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ffplanner.analysis.accuracy import AccuracyOptions
@@ -18,16 +20,33 @@ RESOLVED = 0.5
 PERSISTENT = 0.5
 
 
-def persistent_oscillation(history: list[tuple[int, float, float]], rho_inf: float) -> str | None:
+def persistent_oscillation(
+    history: list[tuple[int, float, float]], rho_inf: float, max_nodes: int | None = None
+) -> str | None:
     """Why refinement stops when the last two levels of ``history`` — consecutive
-    oscillating levels as ``(nodes, largest zig-zag ratio, h_max ω_max)`` — both resolve
-    the zero dynamics (``0 < h ω <= RESOLVED``: with no advice there is no such claim) and
-    the oscillation did not shrink below PERSISTENT of the coarser level's; else None."""
+    oscillating levels as ``(nodes, largest zig-zag ratio, h_max ω_max)`` — did not shrink
+    the oscillation below PERSISTENT of the coarser level's, and either both resolve the
+    zero dynamics (``0 < h ω <= RESOLVED``: with no advice there is no such claim) or, with
+    ``rho_inf >= 1``, no grid within ``max_nodes`` would (:func:`resolving_nodes`); else None."""
     if len(history) < 2:
         return None
     (n0, z0, hw0), (n1, z1, hw1) = history[-2:]
-    if not (0 < hw0 <= RESOLVED and 0 < hw1 <= RESOLVED) or z1 < PERSISTENT * z0:
+    if z1 < PERSISTENT * z0 or not (hw0 > 0 and hw1 > 0):
         return None
+    if not (hw0 <= RESOLVED and hw1 <= RESOLVED):
+        need = resolving_nodes(n1, hw1)
+        if rho_inf < 1.0 or max_nodes is None or need <= max_nodes:
+            return None
+        # ρ∞ = 1 leaves the scheme's Nyquist mode undamped: it dies out only on a grid
+        # that resolves the zero dynamics (the serial reference: zig-zag 0.39 at 100
+        # nodes, h ω 0.57, gone at 397); the 7-link chain needs more than the cap
+        return (
+            f"a grid whose oscillation did not shrink with the step (zig-zag {z0:.3g} at {n0} nodes, "
+            f"{z1:.3g} at {n1}): rho_inf = 1 leaves the time scheme's highest frequency undamped, "
+            f"and only a grid that resolves the zero dynamics (h ω <= {RESOLVED:g}, now {hw1:.3g}) "
+            f"would end it, about {need} nodes by halving (accuracy.max_nodes = {max_nodes}); "
+            "use rho_inf < 1 (0.5 is the default)"
+        )
     hint = (
         "rho_inf = 1 leaves the scheme's highest frequency undamped: use rho_inf < 1 (0.5 is the default)"
         if rho_inf >= 1.0
@@ -38,6 +57,13 @@ def persistent_oscillation(history: list[tuple[int, float, float]], rho_inf: flo
         f"{z1:.3g} at {n1}), though both grids resolve the zero dynamics (h ω <= {max(hw0, hw1):.2g}): "
         f"it is the time scheme's own oscillation, not a mode the grid misses; {hint}"
     )
+
+
+def resolving_nodes(nodes: int, hw: float) -> int:
+    """Nodes of the first grid whose steps resolve the zero dynamics (``h ω <= RESOLVED``)
+    when every step of a grid of ``nodes`` nodes and ``h_max ω_max = hw`` is halved in turn."""
+    halvings = max(0, math.ceil(math.log2(hw / RESOLVED))) if hw > 0 else 0
+    return (nodes - 1) * 2**halvings + 1
 
 
 def cap_reason(acc: AccuracyOptions, levels: int, nodes: int, elapsed: float) -> str | None:
