@@ -195,15 +195,17 @@ def test_persistent_oscillation_is_told_apart_from_an_unresolved_mode():
     assert persistent_oscillation([(100, 1.7, 0.6), (199, 1.7, 0.3)], 1.0) is None  # coarse unresolved
     assert persistent_oscillation([(100, 1.7, 0.0), (199, 1.7, 0.0)], 1.0) is None  # no advice
     assert persistent_oscillation([(100, 1.7, 0.3), (199, 0.8, 0.15)], 1.0) is None  # it shrinks
-    why = persistent_oscillation([(100, 1.7, 0.3), (199, 1.1, 0.15)], 1.0)
+    # the default UR5's idle wrist: 0.40 -> 0.23 shrinks, slowly (converged at 1076 nodes)
+    assert persistent_oscillation([(269, 0.40, 0.3), (538, 0.23, 0.15)], 0.5) is None
+    why = persistent_oscillation([(100, 1.7, 0.3), (199, 1.5, 0.15)], 1.0)
     assert why is not None and "rho_inf = 1" in why and "199" in why
-    other = persistent_oscillation([(100, 1.7, 0.3), (199, 1.1, 0.15)], 0.5)
+    other = persistent_oscillation([(100, 1.7, 0.3), (199, 1.5, 0.15)], 0.5)
     assert other is not None and "rho_inf = 1" not in other
     # unresolved grids: with ρ∞ = 1 only when halving would not resolve within the cap
-    coarse = [(200, 1.5, 9.6), (399, 0.9, 4.8)]  # 4.8 / 0.5 -> four halvings, 6369 nodes
+    coarse = [(200, 1.5, 9.6), (399, 1.3, 4.8)]  # 4.8 / 0.5 -> four halvings, 6369 nodes
     assert persistent_oscillation(coarse, 1.0, max_nodes=6369) is None
     assert persistent_oscillation(coarse, 0.5, max_nodes=4000) is None
-    assert persistent_oscillation([(200, 1.5, 9.6), (399, 0.7, 4.8)], 1.0, max_nodes=4000) is None
+    assert persistent_oscillation([(200, 1.5, 9.6), (399, 0.9, 4.8)], 1.0, max_nodes=4000) is None
     capped = persistent_oscillation(coarse, 1.0, max_nodes=4000)
     assert capped is not None and "6369 nodes" in capped and "rho_inf < 1" in capped
 
@@ -220,7 +222,7 @@ def test_resolving_nodes_counts_the_halvings():
 @pytest.mark.slow
 def test_rho_inf_one_on_a_stiff_chain_ends_unresolved_before_the_fine_grids():
     """ρ∞ = 1 on the 7-link chain (zero dynamics up to ~950 1/s): the zig-zag stays on
-    200 and 399 nodes, and only a grid of about 6400 nodes would resolve the zero
+    200, 399 and 797 nodes, and only a grid of about 6400 nodes would resolve the zero
     dynamics, over the cap; before, refinement went on to 3185 nodes, where the SQP
     failed (line_search_failed, 150 s). Now: unresolved on the coarse grids, with why."""
     task = ffplanner.load_task(ROOT / "robots" / "chain7_elastic" / "task.yaml").override(rho_inf=1.0)
@@ -241,3 +243,15 @@ def test_rho_inf_one_oscillation_ends_unresolved_early():
     assert r.status is Status.UNRESOLVED
     assert r.accuracy is not None and len(r.t) < 1000
     assert "did not shrink with the step" in r.accuracy.reason and "rho_inf < 1" in r.accuracy.reason
+
+
+@pytest.mark.slow
+def test_default_ur5_plan_converges_past_its_slowly_shrinking_wrist_zigzag():
+    """The UR5 task with default settings: the idle wrist 3 (max |u| 0.01 N m) zig-zags
+    at 0.40 on 269 nodes and 0.23 on 538 and under the limit on 1076. A shrinking
+    zig-zag is refined, not stopped as the scheme's own (it ended `unresolved` at 538
+    nodes while the persistence threshold was one half)."""
+    r = ffplanner.plan(ffplanner.load_task(ROOT / "robots" / "ur5_elastic" / "task.yaml"))
+    assert r.status is Status.CONVERGED, r.accuracy.reason if r.accuracy else r.status
+    assert r.accuracy is not None and not r.accuracy.oscillations
+    assert max(r.accuracy.estimated_output_error.values()) <= 1e-4

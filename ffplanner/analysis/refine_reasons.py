@@ -16,8 +16,10 @@ RESOLVED = 0.5
 #: an oscillation that keeps more than this fraction of its zig-zag when every step is
 #: halved, on grids that resolve the zero dynamics, is the scheme's own, not a fast
 #: mode the grid misses: further halvings keep it (the Kinova with ρ∞ = 1: zig-zag 1.75
-#: from 317 to 2529 nodes, 16 s to the node cap)
-PERSISTENT = 0.5
+#: from 317 to 2529 nodes, 16 s to the node cap; with ρ∞ = 1 the UR5 0.71 → 1.03, the
+#: xArm7 1.87 → 1.87). Not 0.5: the default UR5 plan's idle wrist 3 zig-zags at 0.40 on
+#: 269 nodes and 0.23 on 538 (max |u| 0.01 N m, the SQP's noise) and under 0.15 on 1076
+PERSISTENT = 0.8
 
 
 def persistent_oscillation(
