@@ -42,3 +42,23 @@ def test_kinova_feedforward_works_under_pd_and_the_estimate_is_honest(kinova):
     for name, est in r.accuracy.estimated_output_error.items():
         measured = lqr.max_deviation(name)
         assert measured / 3 <= est <= 3 * measured, (name, est, measured)
+
+
+# every task the project ships, planned as `ffplanner plan robots/<name>/task.yaml` would:
+# the UR5 default plan ended `unresolved` for a day without a test noticing
+# (tests/test_accuracy.py has its own test; the Kinova is above)
+SHIPPED = sorted(
+    p.parent.name
+    for p in (ROOT / "robots").glob("*/task.yaml")
+    if p.parent.name not in ("kinova_elastic", "ur5_elastic")
+)
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_shipped_task_converges_with_default_settings(name):
+    task = ffplanner.load_task(ROOT / "robots" / name / "task.yaml")
+    r = ffplanner.plan(task)
+    assert r.status is ffplanner.Status.CONVERGED, r.accuracy.reason if r.accuracy else r.status
+    assert r.accuracy is not None and not r.accuracy.oscillations
+    assert max(r.accuracy.estimated_output_error.values()) <= task.accuracy.tolerance
+    assert np.all(midpoint_zigzag(r.u) <= 0.15), midpoint_zigzag(r.u)
