@@ -114,6 +114,7 @@ def plan(
     halved_tried = False  # the coarser plan's grid with every step halved, after a failure
     # consecutive levels whose controls oscillate: (nodes, largest zig-zag, h_max ω_max)
     oscillating: list[tuple[int, float, float]] = []
+    failed_step = float("inf")  # the longest step of the finest grid whose SQP failed
     while True:
         if level_callback is not None:
             hz = problem.reference.horizon
@@ -123,6 +124,7 @@ def plan(
         result, nlp, x = _solve_level(problem, options, solver, callback, warm, horizon, not levels)
         advice, horizon = result.info.zero_dynamics, nlp.horizon_advice
         if not result.converged:
+            failed_step = min(failed_step, float(np.diff(result.t).max()))
             levels.append(
                 Level(
                     nlp.N,
@@ -243,6 +245,7 @@ def plan(
                 nodes_initial,
                 previous,
                 max(_OPTIMIZE_TIME * result.timings["solve_time_s"], _OPTIMIZE_TIME_MIN),
+                failed_step,
             )
         result.accuracy = report(
             est, result.t, accuracy.tolerance, nodes_initial, levels, reason, accuracy.zigzag_limit
@@ -380,13 +383,15 @@ def _optimized(
     nodes_initial: int,
     previous=None,
     budget: float = float("inf"),
+    failed_step: float = float("inf"),
 ):
     """A refined plan that meets the tolerance with margin: the grid with the fewest nodes
     predicted to meet it (steps may grow by up to 4x, then 2x; never below the task's
     node count), solved warm within ``budget`` seconds [s] and kept only if it meets the
     tolerance without oscillation, then the pass again from it. After a level whose plan
     was an artefact (``previous``), a grown step costs the rate observed since
-    (refine.fitted_rates)."""
+    (refine.fitted_rates). A grid whose longest step is ``failed_step`` [s] or more, as
+    coarse as one whose SQP failed, is not tried."""
     rates = None
     if previous is not None:
         rates = fitted_rates(
@@ -408,8 +413,12 @@ def _optimized(
             or len(levels) >= acc.max_levels
         ):
             return result, est
+        h = np.diff(t)
+        if float(h.max()) >= failed_step:
+            # as coarse as a grid the SQP failed on: the Panda with joint 6 elastic failed
+            # cold on 505 and 1009 nodes, and warm on the candidates 549 and 1009 (35 s)
+            continue
         if level_callback is not None:
-            h = np.diff(t)
             level_callback(len(levels), len(t), bool(np.ptp(h) <= 1e-9 * h.mean()))
         # warm from a plan that meets the tolerance: a few iterations, or not worth it
         base = solver or SQPOptions()
@@ -426,8 +435,10 @@ def _optimized(
             est2 = _estimate(system, cand, acc)
             err2 = max(est2.estimated_output_error.values(), default=0.0)
         levels.append(Level(nlp2.N, cand.iterations, cand.status.value, err2, cand.timings["solve_time_s"]))
+        if not cand.converged:
+            failed_step = min(failed_step, float(h.max()))
         if est2 is not None and err2 <= acc.tolerance and not est2.oscillations:
-            args = (acc, system, levels, nodes_initial, previous, budget)
+            args = (acc, system, levels, nodes_initial, previous, budget, failed_step)
             return _optimized(problem, options, solver, callback, level_callback, nlp2, x2, cand, est2, *args)
     return result, est
 
