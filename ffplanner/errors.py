@@ -100,7 +100,8 @@ class UnreachablePathError(FFPlannerError):
         output: output name(s) involved; node: 0-based node index; time: time [s];
         residual: the remaining output error after the IK iterations, in ``unit``
         (``"m"`` for positions, ``"rad"`` for orientations); component: the output
-        component (``"x"``) or ``None``.
+        component (``"x"``) or ``None``; hint: what to change, when the cause is known
+        (an ill-conditioned pose of the actuated joints), else the generic advice.
     """
 
     def __init__(
@@ -111,6 +112,7 @@ class UnreachablePathError(FFPlannerError):
         residual: float,
         unit: str = "m",
         component: str | None = None,
+        hint: str | None = None,
     ) -> None:
         self.output = output
         self.node = node
@@ -118,11 +120,12 @@ class UnreachablePathError(FFPlannerError):
         self.residual = residual
         self.unit = unit
         self.component = component
+        self.hint = hint
         which = f"'{output}'" + (f" (component {component})" if component else "")
         super().__init__(
             f"the path of output {which} is out of reach at node {node} (t = {time:.4f} s): "
             f"inverse kinematics leaves an error of {residual:.3e} {unit}; "
-            "move the path into the workspace or change the initial-guess seed"
+            + (hint or "move the path into the workspace or change the initial-guess seed")
         )
 
 

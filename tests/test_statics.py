@@ -138,6 +138,56 @@ def test_an_unreachable_target_gives_the_distance_in_the_output_unit(tmp_path):
     assert exc.value.component == "x"
 
 
+def test_an_unreachable_start_near_a_singular_pose_names_the_cause(tmp_path):
+    """The xArm7 with joint 4 elastic and the full pose held, from a seed where the other
+    six joints' output Jacobian is nearly singular (smallest singular value 4e-3 of
+    1.9): the spring's sag under gravity at the start is out of their reach. The error
+    says so (it used to advise moving the path, which starts at the seed's own pose)."""
+    system = {
+        "robot": "xarm7",
+        "gravity": [0.0, 0.0, -9.81],
+        "passive": {"joint4": {"stiffness": 450.0, "damping": 2.9, "rest": 1.0}},
+        "outputs": {
+            "tool": {"frame": "link_eef", "components": ["x", "y", "z"]},
+            "tool_rot": {
+                "frame": "link_eef",
+                "kind": "orientation",
+                "components": ["x", "y", "z"],
+                "reference_rpy": [2.8638011391413993, -0.06304368865588861, 0.7480178257984895],
+            },
+        },
+    }
+    start = [0.37987703778841747, 0.30443688126305646, 0.27203355989586986]
+    task = {
+        "system": "system.yaml",
+        "horizon": {"pre": 0.3, "motion": 1.0, "post": 0.3, "nodes": 64},
+        "paths": {
+            "tool": {"type": "line", "start": start, "end": [start[0], start[1], start[2] + 0.1]},
+            "tool_rot": {"type": "hold", "point": [0.0, 0.0, 0.0]},
+        },
+        "objective": [{"type": "passive_motion", "joints": ["joint4"], "weight": 1.0}],
+        "initial_guess": {
+            "seed": {
+                "joint1": 0.3,
+                "joint2": 0.2,
+                "joint3": 0.4,
+                "joint4": 1.0,
+                "joint5": -0.5,
+                "joint6": 0.8,
+                "joint7": 0.3,
+            }
+        },
+    }
+    (tmp_path / "x").mkdir()
+    (tmp_path / "x" / "system.yaml").write_text(yaml.safe_dump(system))
+    (tmp_path / "x" / "task.yaml").write_text(yaml.safe_dump(task))
+    with pytest.raises(UnreachablePathError) as exc:
+        _guess(ffplanner.load_task(tmp_path / "x" / "task.yaml").override(tol=0))
+    assert exc.value.node == 0 and exc.value.hint is not None
+    assert "nearly singular" in str(exc.value) and "static deflection" in str(exc.value)
+    assert "move the path into the workspace" not in str(exc.value)
+
+
 def test_rest_start_and_end_take_their_own_coordinates(tmp_path):
     """``rest: {start: all, end: passive}``: every velocity vanishes at the first node,
     only the elastic joints' at the last; ``coordinates`` stays the default of ``true``."""

@@ -95,9 +95,42 @@ def singular_output(
     return SingularOutputError(node, time, outs, joints, smin, smax)
 
 
-def _unreachable(system, k: int, t: float, err: np.ndarray, statics: np.ndarray):
+#: an output Jacobian over the actuated joints whose smallest singular value is below
+#: this fraction of its largest is named as the cause of an unreachable target (the
+#: xArm7 with joint 4 elastic: 4e-3 of 1.9 at the seed, the spring's 0.05 rad of sag
+#: at the start out of the other joints' reach)
+ILL_CONDITIONED = 1e-2
+
+
+def _conditioning_hint(system, q: np.ndarray, cols: np.ndarray, k: int) -> str | None:
+    """Why a target near ``q`` is out of reach when the actuated joints ``cols`` are
+    near a singular pose there (``None`` when they are not)."""
+    Jc = stacked(system, q, np.zeros(system.ny))[1][: system.ny, cols]
+    if not Jc.size or Jc.shape[0] > Jc.shape[1]:
+        return None
+    sv = np.linalg.svd(Jc, compute_uv=False)
+    if sv[-1] >= ILL_CONDITIONED * sv[0]:
+        return None
+    sing = (
+        "the output Jacobian over the actuated joints is nearly singular there (smallest "
+        f"singular value {sv[-1]:.2g} against {sv[0]:.2g})"
+    )
+    if k == 0:
+        return (
+            f"{sing}, so they cannot take up the elastic joints' static deflection under gravity "
+            "at the path's start: start the path (and the seed) farther from that singular pose, "
+            "or hold fewer output components"
+        )
+    return (
+        f"{sing}: the path runs into a singular pose (the workspace's boundary or a singularity "
+        "of the actuated joints); move the path, or choose a seed on another branch"
+    )
+
+
+def _unreachable(system, k: int, t: float, err: np.ndarray, statics: np.ndarray, hint: str | None = None):
     """The error for a node where Newton left ``err``: a closure, a static equilibrium
-    or an output target, with the distance in that row's unit."""
+    or an output target, with the distance in that row's unit (``hint``: the cause, for
+    an output target)."""
     worst = int(np.argmax(np.abs(err)))
     ny, m = system.ny, system.nlam
     if worst >= ny + m:  # a statics row
@@ -123,7 +156,7 @@ def _unreachable(system, k: int, t: float, err: np.ndarray, statics: np.ndarray)
     sl = system.output_slice(o.name)
     dist = float(np.linalg.norm(err[sl]))
     return UnreachablePathError(
-        o.name, k, t, dist, "rad" if o.kind == "orientation" else "m", o.components[worst - sl.start]
+        o.name, k, t, dist, "rad" if o.kind == "orientation" else "m", o.components[worst - sl.start], hint
     )
 
 
@@ -223,7 +256,7 @@ def _node_by_node(system, nlp, q: np.ndarray, cols, kin_cols, statics):
             raise (
                 singular_output(system, q, kin_cols, k, tk, SINGULAR_FAILED)
                 or singular_output(system, q_start, kin_cols, k, tk, SINGULAR_FAILED)
-                or _unreachable(system, k, tk, err, statics)
+                or _unreachable(system, k, tk, err, statics, _conditioning_hint(system, q_start, kin_cols, k))
             )
         singular = singular_output(system, q, kin_cols, k, tk, SINGULAR_SOLVED, J)
         if singular is not None:
