@@ -19,6 +19,21 @@ from ffplanner.transcription.nlp import transcribe
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _pose_outputs(name: str, frame: str, rpy) -> dict:
+    """A system file's ``outputs``: the frame's position ``name`` and its full orientation
+    ``name_rot`` about the axes of ``rpy``."""
+    # two lists: one shared would be dumped as a YAML alias, which the loader refuses
+    return {
+        name: {"frame": frame, "components": ["x", "y", "z"]},
+        f"{name}_rot": {
+            "frame": frame,
+            "kind": "orientation",
+            "components": ["x", "y", "z"],
+            "reference_rpy": rpy,
+        },
+    }
+
+
 def _guess(task):
     nlp = transcribe(task.problem, task.transcription)
     return nlp, nlp.split(rigid_guess(nlp, task.problem.seed))
@@ -56,15 +71,7 @@ def _panda_pose_task(tmp_path: Path, rpy, start) -> ffplanner.Task:
         "gravity": [0.0, 0.0, -9.81],
         "locked": {"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02},
         "passive": {"panda_joint4": {"stiffness": 300.0, "damping": 2.0, "rest": -2.356}},
-        "outputs": {
-            "hand": {"frame": "panda_hand_tcp", "components": ["x", "y", "z"]},
-            "hand_rot": {
-                "frame": "panda_hand_tcp",
-                "kind": "orientation",
-                "components": ["x", "y", "z"],
-                "reference_rpy": rpy,
-            },
-        },
+        "outputs": _pose_outputs("hand", "panda_hand_tcp", rpy),
     }
     task = {
         "system": "system.yaml",
@@ -147,15 +154,9 @@ def test_an_unreachable_start_near_a_singular_pose_names_the_cause(tmp_path):
         "robot": "xarm7",
         "gravity": [0.0, 0.0, -9.81],
         "passive": {"joint4": {"stiffness": 450.0, "damping": 2.9, "rest": 1.0}},
-        "outputs": {
-            "tool": {"frame": "link_eef", "components": ["x", "y", "z"]},
-            "tool_rot": {
-                "frame": "link_eef",
-                "kind": "orientation",
-                "components": ["x", "y", "z"],
-                "reference_rpy": [2.8638011391413993, -0.06304368865588861, 0.7480178257984895],
-            },
-        },
+        "outputs": _pose_outputs(
+            "tool", "link_eef", [2.8638011391413993, -0.06304368865588861, 0.7480178257984895]
+        ),
     }
     start = [0.37987703778841747, 0.30443688126305646, 0.27203355989586986]
     task = {
