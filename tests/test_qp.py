@@ -62,6 +62,32 @@ def test_basis_qp_matches_kkt_and_dense(serial_qp):
         assert np.abs(s.y - y_ref).max() <= 1e-6 * np.abs(y_ref).max()
 
 
+def test_a_qp_with_the_last_matrices_reuses_their_factorization(serial_qp):
+    """A second-order correction solves with the step's H and A and another right-hand
+    side: the basis QP reuses the LU of A_B, Z and the reduced Hessian (no new LU), and
+    the solution is the dense one; a changed A factorizes anew."""
+    nlp, H, g, A, b = serial_qp
+    qp = BasisQP(nlp.var_node, nlp.row_node)
+    qp.solve(H, g, A, b)
+    factors = []
+    original = qp._factor
+    qp._factor = lambda values: factors.append(1) or original(values)
+    rng = np.random.default_rng(3)
+    g2, b2 = rng.standard_normal(len(g)), 1e-3 * rng.standard_normal(len(b))
+    again = qp.solve(H, g2, A.copy(), b2)
+    assert factors == [] and again.status == "solved"
+    d_ref, y_ref = _dense_reference(H, g2, A, b2)
+    assert np.abs(again.d - d_ref).max() <= 1e-6 * np.abs(d_ref).max()
+    assert np.abs(again.y - y_ref).max() <= 1e-6 * np.abs(y_ref).max()
+    A3 = A.copy()
+    A3.data = A3.data * (1.0 + 1e-6 * rng.standard_normal(A3.nnz))
+    third = qp.solve(H, g2, A3, b2)
+    fresh = BasisQP(nlp.var_node, nlp.row_node).solve(H, g2, A3, b2)
+    assert factors == [1] and third.status == fresh.status == "solved"
+    assert np.abs(third.d - fresh.d).max() <= 1e-8 * np.abs(fresh.d).max()
+    assert np.abs(third.d - again.d).max() > 1e-6 * np.abs(fresh.d).max()  # A3 is not A
+
+
 def test_basis_qp_falls_back_when_its_basis_goes_singular():
     rng = np.random.default_rng(3)
     n, m = 12, 9

@@ -38,6 +38,8 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
@@ -45,8 +47,28 @@ import scipy.sparse as sp
 
 from ffplanner.solvers.basis_cache import BASIS_CACHE, Basis, BasisCache
 from ffplanner.solvers.qp import BASIS_BAND_MAX, KKTQP, QPSolution, band_threads, canonical_csc
+from ffplanner.solvers.qp_reduced import inertia_shift, pivot_rows, solve_reduced
 
 _log = logging.getLogger(__name__)
+
+
+@dataclass
+class _Reduction:
+    """One basis solve's factorization of ``A_B`` (its solves), ``Z`` and reduced Hessian
+    ``Hr``, and the matrices they are for (the data of ``A`` and ``H``, the inertia
+    setting): a later QP with the same matrices reuses them."""
+
+    basis: Basis
+    inertia: tuple[bool, float]
+    a_data: np.ndarray
+    h_shape: tuple[bytes, bytes]
+    h_data: np.ndarray
+    solve_b: Callable[[np.ndarray], np.ndarray]
+    solve_bt: Callable[[np.ndarray], np.ndarray]
+    Z: np.ndarray
+    Hr: np.ndarray
+    H: sp.csc_matrix  # with the inertia shift δ I when one was needed
+    delta: float
 
 
 class BasisQP:
@@ -89,7 +111,7 @@ class BasisQP:
         self._key: bytes | None = None
         self._sig: tuple | None = None
         self._ab: np.ndarray | None = None
-        self._last: tuple | None = None  # (A values, Z, transposed solve) of the last basis solve
+        self._last: _Reduction | None = None  # the last basis solve's factorization
         # the band order of the rows (by node) and each row's place in it
         self.rows = np.argsort(self.row_node, kind="stable")
         self._row_pos = np.empty(self.m, dtype=np.int64)
@@ -228,7 +250,7 @@ class BasisQP:
             self._bad_picks += 1
             _log.debug("null space not resolved (|A Z| = %.2e): staying with the KKT LU", off)
             return None
-        return np.sort(_pivot_rows(Ur))
+        return np.sort(pivot_rows(Ur))
 
     def _build_basis(self, A: sp.csc_matrix, free: np.ndarray) -> None:
         """Band structure of ``A_B`` and the scatter maps for ``free`` (into the cache too)."""
@@ -313,22 +335,34 @@ class BasisQP:
         ap, ai = self._sig
         return np.array_equal(ap, A.indptr) and np.array_equal(ai, A.indices)
 
-    def _solve_basis(
-        self, H, g, A, b, inertia_correction: bool = False, inertia_tol: float = 0.0
-    ) -> QPSolution | None:
-        """The null-space solve; ``None`` when the LU fails or the residuals are too large."""
+    def _reduction(self, H, A, b, inertia_correction: bool, inertia_tol: float):
+        """``(reduction, A_B⁻¹ b or None)``: the last basis solve's factorization, ``Z`` and
+        reduced Hessian when ``A``, ``H`` and the inertia setting are those of that solve
+        (a second-order correction or a chord step: the same matrices, another right-hand
+        side), else new ones; ``None`` when the LU fails."""
         B = self.basis
-        assert B is not None  # picked by the caller before any basis solve
+        assert B is not None
+        last = self._last
+        inertia = (inertia_correction, inertia_tol if inertia_correction else 0.0)
+        if (
+            last is not None
+            and last.basis is B
+            and last.inertia == inertia
+            and np.array_equal(last.a_data, A.data)
+            and last.h_shape == (H.indptr.tobytes(), H.indices.tobytes())
+            and np.array_equal(last.h_data, H.data)
+        ):
+            return last, None
         n, m, r = self.n, self.m, len(B.free)
         data = A.data
         factor = self._factor(data[B.sel_b])
         if factor is None:
             return None
         solve_b, solve_bt = factor
-        rows, cols, free = self.rows, B.cols, B.free
+        cols, free = B.cols, B.free
         # d = d_p + Z w;  Z = [−A_B⁻¹ A_F; I], d_p = [A_B⁻¹ b; 0]: r + 1 right-hand sides
         rhs = np.zeros((m, r + 1), order="F")
-        rhs[:, 0] = b[rows]
+        rhs[:, 0] = b[self.rows]
         rhs.ravel(order="F")[B.pos_f] = data[B.sel_f]
         X = solve_b(rhs)
         Z = np.zeros((n, r))
@@ -337,10 +371,40 @@ class BasisQP:
         Z[free, np.arange(r)] = 1.0
         Hr = Z.T @ (H @ Z)
         Hr = 0.5 * (Hr + Hr.T)
-        delta = _inertia_shift(Hr, Z, inertia_tol) if inertia_correction else 0.0
+        delta = inertia_shift(Hr, Z, inertia_tol) if inertia_correction else 0.0
+        Hs = H
         if delta:
             Hr = Hr + delta * (Z.T @ Z)
-            H = (H + delta * sp.identity(n, format="csc")).tocsc()
+            Hs = (H + delta * sp.identity(n, format="csc")).tocsc()
+        red = _Reduction(
+            B,
+            inertia,
+            data.copy(),
+            (H.indptr.tobytes(), H.indices.tobytes()),
+            H.data.copy(),
+            solve_b,
+            solve_bt,
+            Z,
+            Hr,
+            Hs,
+            delta,
+        )
+        return red, X[:, 0]
+
+    def _solve_basis(
+        self, H, g, A, b, inertia_correction: bool = False, inertia_tol: float = 0.0
+    ) -> QPSolution | None:
+        """The null-space solve; ``None`` when the LU fails or the residuals are too large."""
+        B = self.basis
+        assert B is not None  # picked by the caller before any basis solve
+        n, m = self.n, self.m
+        got = self._reduction(H, A, b, inertia_correction, inertia_tol)
+        if got is None:
+            return None
+        red, xb0 = got
+        solve_b, solve_bt, Z, Hr, delta = red.solve_b, red.solve_bt, red.Z, red.Hr, red.delta
+        H = red.H
+        rows, cols = self.rows, B.cols
         AT = A.T  # CSR view, one per solve
 
         def particular(bv: np.ndarray, xb: np.ndarray | None = None) -> np.ndarray:
@@ -349,7 +413,7 @@ class BasisQP:
             return dp
 
         def apply(gv: np.ndarray, dp: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-            w = _solve_reduced(Hr, -(Z.T @ (gv + H @ dp)), Z)
+            w = solve_reduced(Hr, -(Z.T @ (gv + H @ dp)), Z)
             if w is None:
                 return None
             d = dp + Z @ w
@@ -357,7 +421,7 @@ class BasisQP:
             y[rows] = solve_bt(-(H @ d + gv)[cols])
             return d, y
 
-        out = apply(g, particular(b, X[:, 0]))
+        out = apply(g, particular(b, xb0))
         if out is None:
             return None
 
@@ -380,19 +444,20 @@ class BasisQP:
         if not np.isfinite(err) or err > self.residual_tol * scale:
             _log.debug("basis QP residual %.2e (scale %.1e): redone by the KKT LU", err, scale)
             return None
-        self._last = (data.copy(), Z, solve_bt)
+        self._last = red
         return QPSolution(
             d, y, np.zeros(0), "solved", 1, 0.0, regularization=delta, curvature_checked=inertia_correction
         )
 
     # ------------------------------------------- for the bounds (qp_bounds)
-    def _last_for(self, A: sp.csc_matrix):
+    def _last_for(self, A: sp.csc_matrix) -> _Reduction | None:
         last = self._last
         if (
             last is None
             or self.basis is None
+            or last.basis is not self.basis
             or not self._same_pattern(A)
-            or not np.array_equal(last[0], A.data)
+            or not np.array_equal(last.a_data, A.data)
         ):
             return None
         return last
@@ -402,7 +467,7 @@ class BasisQP:
         basis solve with this very ``A`` (``None`` when that solve did not take the basis
         path). Exact to rounding, unlike a projected random basis."""
         last = self._last_for(canonical_csc(A))
-        return None if last is None else last[1]
+        return None if last is None else last.Z
 
     def multipliers(self, A, rhs: np.ndarray) -> np.ndarray | None:
         """``y`` with ``(Aᵀ y)_B = rhs_B`` by the last basis factorization of this ``A``
@@ -411,57 +476,5 @@ class BasisQP:
         if last is None or self.basis is None:
             return None
         y = np.empty(self.m)
-        y[self.rows] = last[2](np.asarray(rhs)[self.basis.cols])
+        y[self.rows] = last.solve_bt(np.asarray(rhs)[self.basis.cols])
         return y
-
-
-def _pivot_rows(U: np.ndarray) -> np.ndarray:
-    """The ``r`` rows of ``U`` (n × r) a column-pivoted QR of ``Uᵀ`` would pick first:
-    greedily the row of largest remaining norm, then orthogonalize the rest against it.
-    (LAPACK's ``geqp3`` takes milliseconds on this wide shape; this takes O(n r²).)"""
-    W = U.copy()
-    picked = np.empty(U.shape[1], dtype=np.int64)
-    for k in range(U.shape[1]):
-        i = int(np.argmax(np.einsum("ij,ij->i", W, W)))
-        picked[k] = i
-        v = W[i] / np.linalg.norm(W[i])
-        W -= np.outer(W @ v, v)
-        W[i] = 0.0
-    return picked
-
-
-def _inertia_shift(Hr: np.ndarray, Z: np.ndarray, tol: float = 0.0) -> float:
-    """The ``δ`` that makes ``Hr + δ ZᵀZ`` positive definite: 0 if no generalized
-    eigenvalue of ``(Hr, ZᵀZ)`` is below ``−tol`` times the largest magnitude, else twice
-    the magnitude of the smallest (so the most negative curvature along ``Z`` becomes as
-    positive as it was negative)."""
-    if Hr.shape[0] == 0:
-        return 0.0
-    try:
-        mu = sla.eigh(Hr, Z.T @ Z, eigvals_only=True, check_finite=False)
-    except (ValueError, np.linalg.LinAlgError):
-        return 0.0
-    mu_min, mu_abs = float(mu[0]), float(np.abs(mu).max())
-    if mu_min >= -tol * mu_abs:
-        return 0.0
-    return 2.0 * max(-mu_min, 1e-12 * max(1.0, mu_abs))
-
-
-def _solve_reduced(Hr: np.ndarray, rhs: np.ndarray, Z: np.ndarray) -> np.ndarray | None:
-    """``Hr w = rhs`` for the reduced Hessian; a singular one is retried with ``δ ZᵀZ``
-    added, the reduced image of the KKT LU's primal regularization ``δ I``."""
-    if len(rhs) == 0:
-        return np.zeros(0)
-    for delta in (0.0, 1e-10, 1e-8, 1e-6):
-        M = Hr if delta == 0.0 else Hr + delta * (Z.T @ Z)
-        try:
-            lu, piv = sla.lu_factor(M, check_finite=False)
-        except (ValueError, np.linalg.LinAlgError):
-            continue
-        piv_abs = np.abs(np.diag(lu))
-        if not piv_abs.min() > 1e-15 * piv_abs.max():
-            continue
-        w = sla.lu_solve((lu, piv), rhs, check_finite=False)
-        if np.all(np.isfinite(w)):
-            return w
-    return None
