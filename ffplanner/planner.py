@@ -18,6 +18,7 @@ from ffplanner.analysis.refine_reasons import (
     given_grid_note,
     mode_step,
     persistent_oscillation,
+    time_law_note,
     unresolved_reason,
 )
 from ffplanner.errors import ConfigError
@@ -166,6 +167,12 @@ def plan(
                 continue
             result.info.refinement_levels = [vars(lv) for lv in levels]
             if coarser is None:
+                if len(levels) > 1:
+                    tried = ", ".join(f"{lv.nodes} ({lv.status})" for lv in levels)
+                    note = time_law_note(osc, problem.reference, result.t)
+                    _log.warning(
+                        "no level of the refinement converged without oscillation: %s%s", tried, note
+                    )
                 return result
             kept, kept_est, kept_err = coarser
             halved = grid_from_steps(kept.t, np.diff(kept.t) / 2)
@@ -207,6 +214,8 @@ def plan(
         reason: str | None = None
         if not accuracy.refine:
             reason = given_grid_note(est, err, accuracy.zigzag_limit)
+            if reason:
+                reason += time_law_note(est.oscillations, problem.reference, result.t)
         elif err > accuracy.tolerance or est.oscillations:
             zigzags = [o.ratio for o in est.oscillations if o.ratio > accuracy.zigzag_limit]
             if zigzags:  # (a burst alone is not a zig-zag that halving should shrink)
@@ -227,6 +236,7 @@ def plan(
             # a persistent oscillation is not the fast mode's step: no step advice
             step_advice = None if persistent else advice
             reason = unresolved_reason(est, err, accuracy, why, model_system, step_advice, problem.rest)
+            reason += time_law_note(est.oscillations, problem.reference, result.t)
             result.status = Status.UNRESOLVED
         elif len(levels) > 1:
             result, est = _optimized(

@@ -255,3 +255,24 @@ def test_default_ur5_plan_converges_past_its_slowly_shrinking_wrist_zigzag():
     assert r.status is Status.CONVERGED, r.accuracy.reason if r.accuracy else r.status
     assert r.accuracy is not None and not r.accuracy.oscillations
     assert max(r.accuracy.estimated_output_error.values()) <= 1e-4
+
+
+def test_a_burst_where_the_quintic_law_jerks_points_to_the_septic_law():
+    """A control worst where the motion starts or ends, under the quintic law whose jerk
+    jumps there: the reasons name the septic law; elsewhere, or with the septic law, not."""
+    from ffplanner.analysis.accuracy import Oscillation
+    from ffplanner.analysis.refine_reasons import time_law_note
+    from ffplanner.problem.paths import Reference, time_law
+
+    task = serial_task(nodes=100)
+    ref = task.problem.reference
+    hz = ref.horizon
+    t = np.asarray(hz.times)
+    at_start = Oscillation("joint1", 0.1, 10, hz.pre + 0.004, burst=15.0)
+    midway = Oscillation("joint1", 0.1, 50, hz.pre + 0.5 * hz.motion, burst=15.0)
+    note = time_law_note([at_start], ref, t)
+    assert "septic" in note and "joint1" in note and f"{at_start.t:.4f}" in note
+    assert time_law_note([midway], ref, t) == ""
+    assert time_law_note([], ref, t) == ""
+    septic = Reference(ref.paths, time_law("septic"), hz)
+    assert time_law_note([at_start], septic, t) == ""

@@ -68,6 +68,29 @@ def resolving_nodes(nodes: int, hw: float) -> int:
     return (nodes - 1) * 2**halvings + 1
 
 
+def time_law_note(oscillating, reference, t: np.ndarray) -> str:
+    """``"; …"`` when a control in ``oscillating`` (:class:`Oscillation` records) is worst
+    where the motion starts or ends and the time law is the quintic, whose jerk jumps
+    there; else ``""``. A soft, lightly damped chain answers that jump with a burst
+    of its fast zero-dynamics modes that no grid within the caps resolves (the 8-link
+    chain with c = 5 N m/rad, d = 0.005 N m s/rad: every level from 397 nodes stopped;
+    with the septic law it converges on 793)."""
+    law, hz = reference.law, reference.horizon
+    if law.name != "quintic" or not oscillating:
+        return ""
+    near = max(3.0 * float(np.diff(t).max()), 0.02 * hz.motion)
+    kinks = (hz.pre, hz.pre + hz.motion)
+    hits = [o for o in oscillating if min(abs(o.t - k) for k in kinks) <= near]
+    if not hits:
+        return ""
+    o = hits[0]
+    return (
+        f"; control '{o.actuator}' is worst at t = {o.t:.4f} s, where the motion starts or ends "
+        "and the quintic time law's jerk jumps: a law with zero jerk there (time_law: septic) "
+        "excites the fast modes less"
+    )
+
+
 def cap_reason(acc: AccuracyOptions, levels: int, nodes: int, elapsed: float) -> str | None:
     if levels >= acc.max_levels:
         return f"{levels} refinement levels (accuracy.max_levels)"
