@@ -115,7 +115,7 @@ def plan(
     halved_tried = False  # the coarser plan's grid with every step halved, after a failure
     # consecutive levels whose controls oscillate: (nodes, largest zig-zag, h_max ω_max)
     oscillating: list[tuple[int, float, float]] = []
-    failed_step = float("inf")  # the longest step of the finest grid whose SQP failed
+    failed: list[np.ndarray] = []  # the grids whose SQP failed
     while True:
         if level_callback is not None:
             hz = problem.reference.horizon
@@ -125,7 +125,7 @@ def plan(
         result, nlp, x = _solve_level(problem, options, solver, callback, warm, horizon, not levels)
         advice, horizon = result.info.zero_dynamics, nlp.horizon_advice
         if not result.converged:
-            failed_step = min(failed_step, float(np.diff(result.t).max()))
+            failed.append(np.asarray(result.t))
             levels.append(
                 Level(
                     nlp.N,
@@ -255,7 +255,7 @@ def plan(
                 nodes_initial,
                 previous,
                 max(_OPTIMIZE_TIME * result.timings["solve_time_s"], _OPTIMIZE_TIME_MIN),
-                failed_step,
+                failed,
             )
         result.accuracy = report(
             est, result.t, accuracy.tolerance, nodes_initial, levels, reason, accuracy.zigzag_limit
@@ -393,15 +393,16 @@ def _optimized(
     nodes_initial: int,
     previous=None,
     budget: float = float("inf"),
-    failed_step: float = float("inf"),
+    failed: list[np.ndarray] | None = None,
 ):
     """A refined plan that meets the tolerance with margin: the grid with the fewest nodes
     predicted to meet it (steps may grow by up to 4x, then 2x; never below the task's
     node count), solved warm within ``budget`` seconds [s] and kept only if it meets the
     tolerance without oscillation, then the pass again from it. After a level whose plan
     was an artefact (``previous``), a grown step costs the rate observed since
-    (refine.fitted_rates). A grid whose longest step is ``failed_step`` [s] or more, as
-    coarse as one whose SQP failed, is not tried."""
+    (refine.fitted_rates). A grid nowhere finer than one of the ``failed`` grids (whose
+    SQP failed, in this plan) is not tried."""
+    failed = [] if failed is None else failed
     rates = None
     if previous is not None:
         rates = fitted_rates(
@@ -424,9 +425,9 @@ def _optimized(
         ):
             return result, est
         h = np.diff(t)
-        if float(h.max()) >= failed_step:
-            # as coarse as a grid the SQP failed on: the Panda with joint 6 elastic failed
-            # cold on 505 and 1009 nodes, and warm on the candidates 549 and 1009 (35 s)
+        if any(_nowhere_finer(t, tf) for tf in failed):
+            # the Panda with joint 6 elastic failed cold on the uniform 1009 nodes, and
+            # warm on that very grid as a candidate (25 s)
             continue
         if level_callback is not None:
             level_callback(len(levels), len(t), bool(np.ptp(h) <= 1e-9 * h.mean()))
@@ -446,11 +447,19 @@ def _optimized(
             err2 = max(est2.estimated_output_error.values(), default=0.0)
         levels.append(Level(nlp2.N, cand.iterations, cand.status.value, err2, cand.timings["solve_time_s"]))
         if not cand.converged:
-            failed_step = min(failed_step, float(h.max()))
+            failed.append(np.asarray(t))
         if est2 is not None and err2 <= acc.tolerance and not est2.oscillations:
-            args = (acc, system, levels, nodes_initial, previous, budget, failed_step)
+            args = (acc, system, levels, nodes_initial, previous, budget, failed)
             return _optimized(problem, options, solver, callback, level_callback, nlp2, x2, cand, est2, *args)
     return result, est
+
+
+def _nowhere_finer(t: np.ndarray, tf: np.ndarray) -> bool:
+    """Whether every step of the grid ``t`` is at least the step of the grid ``tf`` at its
+    midpoint (both over the same horizon [s])."""
+    mid = 0.5 * (t[1:] + t[:-1])
+    k = np.clip(np.searchsorted(tf, mid) - 1, 0, len(tf) - 2)
+    return bool(np.all(np.diff(t) >= np.diff(tf)[k] * (1.0 - 1e-9)))
 
 
 def _next_grid(t, u, est, err: float, acc: AccuracyOptions) -> np.ndarray:

@@ -160,5 +160,8 @@ def test_a_failed_non_uniform_level_falls_back_to_the_uniform_refinement(tmp_pat
     i = failed[0]
     before = max(lv.nodes for lv in levels[:i] if lv.status == "converged")
     assert levels[i + 1].nodes == 2 * before - 1 and levels[i + 1].status == "converged"
+    # the optimizing pass still coarsens it (307 nodes): the failed non-uniform grid is
+    # finer than its candidate somewhere, so it does not rule the candidate out
+    assert len(r.t) < levels[i + 1].nodes
     assert max(r.accuracy.estimated_output_error.values()) <= task.accuracy.tolerance
     assert np.all(midpoint_zigzag(r.u) <= 0.15)
