@@ -62,3 +62,18 @@ def test_every_shipped_task_converges_with_default_settings(name):
     assert r.accuracy is not None and not r.accuracy.oscillations
     assert max(r.accuracy.estimated_output_error.values()) <= task.accuracy.tolerance
     assert np.all(midpoint_zigzag(r.u) <= 0.15), midpoint_zigzag(r.u)
+
+
+def test_stabilized_rows_with_rest_at_the_start_are_not_repeated():
+    """`--stabilized` on the Kinova task (rest: {start: all}): the stabilized rows
+    J_y v = ẏ_d = 0 at the first node and the passive velocities at rest already give
+    v = 0 there; rows for every velocity repeated five of them, and the rank-deficient
+    Jacobian stalled the SQP (unresolved at 2529 nodes, 126 s). Now: converged, at rest."""
+    task = ffplanner.load_task(KINOVA).override(stabilized=True)
+    nlp = ffplanner.planner.build(task.problem, task.transcription)
+    passive = task.problem.system.passive_v
+    assert list(nlp.rest_v[0]) == list(passive)  # the rest rows: the passive velocities
+    r = ffplanner.plan(task)
+    assert r.status is ffplanner.Status.CONVERGED, r.accuracy.reason if r.accuracy else r.status
+    assert np.abs(r.v[0]).max() <= 1e-12  # every velocity at rest all the same
+    assert max(r.accuracy.estimated_output_error.values()) <= task.accuracy.tolerance

@@ -271,7 +271,17 @@ class NLP:
         passive = np.asarray(self.system.passive_v, dtype=int)
 
         def resting(end: bool) -> np.ndarray:
-            return passive if rest is not None and rest.at(end) == "passive" else np.arange(nv)
+            if rest is not None and rest.at(end) == "passive":
+                return passive
+            k = -1 if end else 0
+            if self.stabilized and self.nu == ny and not m and np.allclose(self.yd_des[k], 0.0):
+                # the stabilized rows J_y v = ẏ_d = 0 at this node with the passive
+                # velocities at rest give v = 0 where the actuated joints' output Jacobian
+                # is invertible (the guess checks it): a row for every velocity would
+                # repeat ny of them, a rank-deficient Jacobian (the Kinova with rest at
+                # the start stalled to 2529 nodes, 126 s, unresolved)
+                return passive
+            return np.arange(nv)
 
         self.rest_v = (resting(False), resting(True))
         if rest is not None and rest.start:
