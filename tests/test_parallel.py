@@ -95,3 +95,25 @@ def test_absolute_orientation_output_derivatives():
     assert np.allclose(
         a.output(q0), ffplanner.System.from_file(TASK.parent / "system.yaml").output(np.zeros(8)), atol=1e-9
     )
+
+
+@pytest.mark.slow  # whole plans: the full suite only
+@pytest.mark.parametrize("robot", ["fourbar", "parallel_3rpr"])
+def test_closed_loops_start_at_rest_without_repeated_rows(tmp_path, robot):
+    """`rest: {start: all}` on a closed-loop machine: every velocity vanishes at the first
+    node, so the velocity-level closure B(q_1) v_1 = 0 of the consistent start holds
+    already; its rows repeated m of the rest rows and the SQP stalled (four-bar:
+    max_iterations; 3-RPR: unresolved at 167 nodes). Now both converge, at rest."""
+    import shutil
+
+    folder = tmp_path / robot
+    shutil.copytree(ROOT / "robots" / robot, folder)
+    with (folder / "task.yaml").open("a", encoding="utf-8") as f:
+        f.write("\nrest: {start: all}\n")
+    task = ffplanner.load_task(folder / "task.yaml")
+    nlp = ffplanner.planner.build(task.problem, task.transcription)
+    assert "start_clos" not in nlp.rows and len(nlp.rest_v[0]) == nlp.nv
+    r = ffplanner.plan(task)
+    assert r.status is ffplanner.Status.CONVERGED, r.accuracy.reason if r.accuracy else r.status
+    assert np.abs(r.v[0]).max() <= 1e-12
+    assert r.residuals["max_constraint_violation"] <= 1e-9

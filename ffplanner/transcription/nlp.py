@@ -261,10 +261,6 @@ class NLP:
         if self.stabilized:  # J_y(q_k) v_k = ẏ_d(t_k), and ν_1 = 0 (no update uses it)
             R.add("servo_v", "node", ny)
             R.add("start_ggl", "first", ny)
-        if m and self.options.consistent_start:
-            # consistent DAE start: the velocity-level closure B(q_1) v_1 = 0 (without it
-            # the generalized-alpha velocities drift off the constraint at O(h))
-            R.add("start_clos", "first", m)
         rest = getattr(self.problem, "rest", None)
         # rest rows: the velocities of the coordinates in self.rest_v[0] vanish at node 1,
         # those in self.rest_v[1] at node N
@@ -284,6 +280,13 @@ class NLP:
             return np.arange(nv)
 
         self.rest_v = (resting(False), resting(True))
+        all_at_rest = rest is not None and rest.start and len(self.rest_v[0]) == nv
+        if m and self.options.consistent_start and not all_at_rest:
+            # consistent DAE start: the velocity-level closure B(q_1) v_1 = 0 (without it
+            # the generalized-alpha velocities drift off the constraint at O(h)); with
+            # every velocity at rest there it holds already, and its rows would repeat m
+            # of theirs (the four-bar with rest at the start: max_iterations)
+            R.add("start_clos", "first", m)
         if rest is not None and rest.start:
             R.add("rest_start", "first", len(self.rest_v[0]))
         if rest is not None and rest.end:
