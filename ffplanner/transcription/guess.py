@@ -66,6 +66,18 @@ def check_closures(system, q: np.ndarray) -> None:
         rank, start = r, start + c.size
 
 
+def _restricted_svd(system, q: np.ndarray, cols: np.ndarray, rows: int, J: np.ndarray | None = None):
+    """``(U, σ, Vᵀ)`` of the first ``rows`` rows of ``[J_y; B]`` at ``q`` over the columns
+    ``cols`` (``J``: those rows when already evaluated), or ``None`` when they are more
+    than the columns or empty."""
+    if J is None:
+        J = stacked(system, q, np.zeros(system.ny))[1]
+    Jc = J[:rows, cols]
+    if Jc.shape[0] > Jc.shape[1] or not Jc.size:
+        return None
+    return np.linalg.svd(Jc, full_matrices=False)
+
+
 def singular_output(
     system,
     q: np.ndarray,
@@ -78,12 +90,10 @@ def singular_output(
     """The rank-loss error of ``[J_y; B]`` over the columns ``cols`` at ``q`` when its
     smallest singular value is below ``threshold`` times the largest, else ``None``
     (``J``: the rows ``[J_y; B]`` at ``q`` when already evaluated)."""
-    if J is None:
-        J = stacked(system, q, np.zeros(system.ny))[1]
-    Jc = J[: system.ny + system.nlam, cols]
-    if Jc.shape[0] > Jc.shape[1] or not Jc.size:
+    svd = _restricted_svd(system, q, cols, system.ny + system.nlam, J)
+    if svd is None:
         return None
-    U, sv, Vt = np.linalg.svd(Jc, full_matrices=False)
+    U, sv, Vt = svd
     smax, smin = float(sv[0]), float(sv[-1])
     if smin > threshold * max(smax, 1.0):
         return None
@@ -105,10 +115,10 @@ ILL_CONDITIONED = 1e-2
 def _conditioning_hint(system, q: np.ndarray, cols: np.ndarray, k: int) -> str | None:
     """Why a target near ``q`` is out of reach when the actuated joints ``cols`` are
     near a singular pose there (``None`` when they are not)."""
-    Jc = stacked(system, q, np.zeros(system.ny))[1][: system.ny, cols]
-    if not Jc.size or Jc.shape[0] > Jc.shape[1]:
+    svd = _restricted_svd(system, q, cols, system.ny)
+    if svd is None:
         return None
-    sv = np.linalg.svd(Jc, compute_uv=False)
+    sv = svd[1]
     if sv[-1] >= ILL_CONDITIONED * sv[0]:
         return None
     sing = (
