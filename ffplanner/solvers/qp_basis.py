@@ -338,17 +338,15 @@ class BasisQP:
     def _reduction(self, H, A, b, inertia_correction: bool, inertia_tol: float):
         """``(reduction, A_B⁻¹ b or None)``: the last basis solve's factorization, ``Z`` and
         reduced Hessian when ``A``, ``H`` and the inertia setting are those of that solve
-        (a second-order correction or a chord step: the same matrices, another right-hand
-        side), else new ones; ``None`` when the LU fails."""
+        (a second-order correction: the same matrices, another right-hand side), else new
+        ones; ``None`` when the LU fails."""
         B = self.basis
         assert B is not None
-        last = self._last
+        last = self._last_for(A)
         inertia = (inertia_correction, inertia_tol if inertia_correction else 0.0)
         if (
             last is not None
-            and last.basis is B
             and last.inertia == inertia
-            and np.array_equal(last.a_data, A.data)
             and last.h_shape == (H.indptr.tobytes(), H.indices.tobytes())
             and np.array_equal(last.h_data, H.data)
         ):
