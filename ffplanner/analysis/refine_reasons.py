@@ -35,6 +35,11 @@ def persistent_oscillation(
     (n0, z0, hw0), (n1, z1, hw1) = history[-2:]
     if z1 < PERSISTENT * z0 or not (hw0 > 0 and hw1 > 0):
         return None
+    kept = (
+        "a grid whose oscillation did not shrink with the step "
+        f"(zig-zag {z0:.3g} at {n0} nodes, {z1:.3g} at {n1})"
+    )
+    lower = "use rho_inf < 1 (0.5 is the default)"
     if not (hw0 <= RESOLVED and hw1 <= RESOLVED):
         need = resolving_nodes(n1, hw1)
         if rho_inf < 1.0 or max_nodes is None or need <= max_nodes:
@@ -43,20 +48,17 @@ def persistent_oscillation(
         # that resolves the zero dynamics (the serial reference: zig-zag 0.39 at 100
         # nodes, h ω 0.57, gone at 397); the 7-link chain needs more than the cap
         return (
-            f"a grid whose oscillation did not shrink with the step (zig-zag {z0:.3g} at {n0} nodes, "
-            f"{z1:.3g} at {n1}): rho_inf = 1 leaves the time scheme's highest frequency undamped, "
+            f"{kept}: rho_inf = 1 leaves the time scheme's highest frequency undamped, "
             f"and only a grid that resolves the zero dynamics (h ω <= {RESOLVED:g}, now {hw1:.3g}) "
-            f"would end it, about {need} nodes by halving (accuracy.max_nodes = {max_nodes}); "
-            "use rho_inf < 1 (0.5 is the default)"
+            f"would end it, about {need} nodes by halving (accuracy.max_nodes = {max_nodes}); {lower}"
         )
     hint = (
-        "rho_inf = 1 leaves the scheme's highest frequency undamped: use rho_inf < 1 (0.5 is the default)"
+        f"rho_inf = 1 leaves the scheme's highest frequency undamped: {lower}"
         if rho_inf >= 1.0
         else "a smaller rho_inf or scheme.stabilized damps it more"
     )
     return (
-        f"a grid whose oscillation did not shrink with the step (zig-zag {z0:.3g} at {n0} nodes, "
-        f"{z1:.3g} at {n1}), though both grids resolve the zero dynamics (h ω <= {max(hw0, hw1):.2g}): "
+        f"{kept}, though both grids resolve the zero dynamics (h ω <= {max(hw0, hw1):.2g}): "
         f"it is the time scheme's own oscillation, not a mode the grid misses; {hint}"
     )
 
