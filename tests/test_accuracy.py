@@ -245,18 +245,6 @@ def test_rho_inf_one_oscillation_ends_unresolved_early():
     assert "did not shrink with the step" in r.accuracy.reason and "rho_inf < 1" in r.accuracy.reason
 
 
-@pytest.mark.slow
-def test_default_ur5_plan_converges_past_its_slowly_shrinking_wrist_zigzag():
-    """The UR5 task with default settings: the idle wrist 3 (max |u| 0.01 N m) zig-zags
-    at 0.40 on 269 nodes and 0.23 on 538 and under the limit on 1076. A shrinking
-    zig-zag is refined, not stopped as the scheme's own (it ended `unresolved` at 538
-    nodes while the persistence threshold was one half)."""
-    r = ffplanner.plan(ffplanner.load_task(ROOT / "robots" / "ur5_elastic" / "task.yaml"))
-    assert r.status is Status.CONVERGED, r.accuracy.reason if r.accuracy else r.status
-    assert r.accuracy is not None and not r.accuracy.oscillations
-    assert max(r.accuracy.estimated_output_error.values()) <= 1e-4
-
-
 def test_a_burst_where_the_quintic_law_jerks_points_to_the_septic_law():
     """A control worst where the motion starts or ends, under the quintic law whose jerk
     jumps there: the reasons name the septic law; elsewhere, or with the septic law, not."""

@@ -44,13 +44,13 @@ def test_kinova_feedforward_works_under_pd_and_the_estimate_is_honest(kinova):
         assert measured / 3 <= est <= 3 * measured, (name, est, measured)
 
 
-# every task the project ships, planned as `ffplanner plan robots/<name>/task.yaml` would:
-# the UR5 default plan ended `unresolved` for a day without a test noticing
-# (tests/test_accuracy.py has its own test; the Kinova is above)
+# every task the project ships, planned as `ffplanner plan robots/<name>/task.yaml` would
+# (the Kinova is above): the UR5 default plan ended `unresolved` at 538 nodes for a day
+# without a test noticing, its idle wrist 3 (max |u| 0.01 N m) zig-zagging at 0.40 on
+# 269 nodes and 0.23 on 538, which the persistence threshold of one half took for the
+# scheme's own oscillation; it converges at 1076
 SHIPPED = sorted(
-    p.parent.name
-    for p in (ROOT / "robots").glob("*/task.yaml")
-    if p.parent.name not in ("kinova_elastic", "ur5_elastic")
+    p.parent.name for p in (ROOT / "robots").glob("*/task.yaml") if p.parent.name != "kinova_elastic"
 )
 
 
