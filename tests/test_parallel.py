@@ -98,22 +98,27 @@ def test_absolute_orientation_output_derivatives():
 
 
 @pytest.mark.slow  # whole plans: the full suite only
+@pytest.mark.parametrize("rest", ["all", "passive"])
 @pytest.mark.parametrize("robot", ["fourbar", "parallel_3rpr"])
-def test_closed_loops_start_at_rest_without_repeated_rows(tmp_path, robot):
+def test_closed_loops_start_at_rest_without_repeated_rows(tmp_path, robot, rest):
     """`rest: {start: all}` on a closed-loop machine: every velocity vanishes at the first
     node, so the velocity-level closure B(q_1) v_1 = 0 of the consistent start holds
     already; its rows repeated m of the rest rows and the SQP stalled (four-bar:
-    max_iterations; 3-RPR: unresolved at 167 nodes). Now both converge, at rest."""
+    max_iterations; 3-RPR: unresolved at 167 nodes). With the passive joints at rest,
+    the m closure rows on the nu <= m actuated velocities stop those too (four-bar: 4 rows
+    on 3 velocities, max_iterations; 3-RPR 12 rows on 9, 21 iterations). Now all converge,
+    at rest."""
     import shutil
 
     folder = tmp_path / robot
     shutil.copytree(ROOT / "robots" / robot, folder)
     with (folder / "task.yaml").open("a", encoding="utf-8") as f:
-        f.write("\nrest: {start: all}\n")
+        f.write(f"\nrest: {{start: {rest}}}\n")
     task = ffplanner.load_task(folder / "task.yaml")
     nlp = ffplanner.planner.build(task.problem, task.transcription)
     assert "start_clos" not in nlp.rows and len(nlp.rest_v[0]) == nlp.nv
     r = ffplanner.plan(task)
     assert r.status is ffplanner.Status.CONVERGED, r.accuracy.reason if r.accuracy else r.status
+    assert r.iterations <= 10  # the last level's; the stalls above took 21 to 50
     assert np.abs(r.v[0]).max() <= 1e-12
     assert r.residuals["max_constraint_violation"] <= 1e-9

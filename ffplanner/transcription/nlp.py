@@ -280,6 +280,12 @@ class NLP:
             return np.arange(nv)
 
         self.rest_v = (resting(False), resting(True))
+        if m and rest is not None and rest.start and len(self.rest_v[0]) + m >= nv:
+            # the m rows B(q_1) v_1 = 0 on the nv − |rest| velocities left free there:
+            # as many rows as unknowns or more, so (away from a singular pose) every
+            # velocity rests, and rows for both would repeat some (the four-bar with
+            # rest: {start: passive}: 4 rows on 3 velocities, max_iterations)
+            self.rest_v = (np.arange(nv), self.rest_v[1])
         all_at_rest = rest is not None and rest.start and len(self.rest_v[0]) == nv
         if m and self.options.consistent_start and not all_at_rest:
             # consistent DAE start: the velocity-level closure B(q_1) v_1 = 0 (without it
