@@ -261,13 +261,13 @@ class NLP:
         if self.stabilized:  # J_y(q_k) v_k = ẏ_d(t_k), and ν_1 = 0 (no update uses it)
             R.add("servo_v", "node", ny)
             R.add("start_ggl", "first", ny)
-        rest = getattr(self.problem, "rest", None)
+        rest = self.problem.rest
         # rest rows: the velocities of the coordinates in self.rest_v[0] vanish at node 1,
         # those in self.rest_v[1] at node N
         passive = np.asarray(self.system.passive_v, dtype=int)
 
         def resting(end: bool) -> np.ndarray:
-            if rest is not None and rest.at(end) == "passive":
+            if rest.at(end) == "passive":
                 return passive
             k = -1 if end else 0
             if self.stabilized and self.nu == ny and not m and np.allclose(self.yd_des[k], 0.0):
@@ -280,22 +280,22 @@ class NLP:
             return np.arange(nv)
 
         self.rest_v = (resting(False), resting(True))
-        if m and rest is not None and rest.start and len(self.rest_v[0]) + m >= nv:
+        if m and rest.start and len(self.rest_v[0]) + m >= nv:
             # the m rows B(q_1) v_1 = 0 on the nv − |rest| velocities left free there:
             # as many rows as unknowns or more, so (away from a singular pose) every
             # velocity rests, and rows for both would repeat some (the four-bar with
             # rest: {start: passive}: 4 rows on 3 velocities, max_iterations)
             self.rest_v = (np.arange(nv), self.rest_v[1])
-        all_at_rest = rest is not None and rest.start and len(self.rest_v[0]) == nv
+        all_at_rest = rest.start and len(self.rest_v[0]) == nv
         if m and self.options.consistent_start and not all_at_rest:
             # consistent DAE start: the velocity-level closure B(q_1) v_1 = 0 (without it
             # the generalized-alpha velocities drift off the constraint at O(h)); with
             # every velocity at rest there it holds already, and its rows would repeat m
             # of theirs (the four-bar with rest at the start: max_iterations)
             R.add("start_clos", "first", m)
-        if rest is not None and rest.start:
+        if rest.start:
             R.add("rest_start", "first", len(self.rest_v[0]))
-        if rest is not None and rest.end:
+        if rest.end:
             R.add("rest_end", "last", len(self.rest_v[1]))
         self.rows = R
         self.row = R.slices
