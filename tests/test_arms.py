@@ -13,8 +13,8 @@ import pytest
 from factories import assert_pd_bars, midpoint_zigzag
 
 import ffplanner
-from ffplanner.analysis.boundary import moving_start
-from ffplanner.analysis.zero_dynamics import check_horizon
+from ffplanner.analysis.boundary import END_SHARE, MOVING, moving_end, moving_start
+from ffplanner.analysis.zero_dynamics import check_horizon, unstable_end_rate
 from ffplanner.model import robots
 from ffplanner.model.load import load_system
 from ffplanner.planner import build
@@ -94,6 +94,40 @@ def test_a_plan_that_leaves_a_resting_start_moving_is_noted(tmp_path):
     assert moving_start(r2, rested.problem.rest, rested.problem.system.model.gravity.linear) is None
     # without gravity a moving start is the bounded inverse's pre-actuation: no note
     assert moving_start(r, free.problem.rest, np.zeros(3)) is None
+
+
+def _end_note(task: ffplanner.Task, r: ffplanner.Result, rate: float | None = None) -> str | None:
+    rate = unstable_end_rate(r.info.zero_dynamics) if rate is None else rate
+    return moving_end(r, task.problem.rest, np.asarray(task.problem.system.passive_v, dtype=int), rate)
+
+
+def test_a_plan_that_ends_a_resting_path_moving_is_noted(tmp_path):
+    """Without rest rows the hanging elastic double pendulum's plan ends with its elastic
+    joint swinging faster and faster (the free last state lets the zero dynamics'
+    unstable mode grow): the note names the joint, its speed, the growth, the mode and
+    the rest row; with a decaying end it would not. With 'rest: {end: passive}' it ends
+    at rest and there is no note; the serial machine ends at a speed over MOVING but
+    under END_SHARE of its motion's, the truncated post-actuation: no note either."""
+    free = ffplanner.load_task(_task_without_rest("double_pendulum_elastic", tmp_path, None)).override(tol=0)
+    r = ffplanner.plan(free)
+    speed = np.abs(r.v[:, free.problem.system.passive_v[0]])
+    assert speed[-1] > 2 * speed[-3] > 0  # the plan does grow there
+    note = _end_note(free, r)
+    rate = unstable_end_rate(r.info.zero_dynamics)
+    assert rate is not None and rate > 0
+    assert note is not None and "rest: {end: passive}" in note and "growing at" in note
+    assert f"joint2 at {speed[-1]:.3g} rad/s" in note and f"unstable mode ({rate:.3g} 1/s)" in note
+    assert _end_note(free, r, 0.0) is None  # a decaying end: the motion dies out, no note
+    rested_file = _task_without_rest("double_pendulum_elastic", tmp_path / "b", "{end: passive}")
+    rested = ffplanner.load_task(rested_file)
+    r2 = ffplanner.plan(rested.override(tol=0))
+    assert np.abs(r2.v[-1, rested.problem.system.passive_v]).max() < 1e-9
+    assert _end_note(rested, r2) is None
+    serial = ffplanner.load_task(ROOT / "robots" / "serial_cart" / "task.yaml").override(tol=0, nodes=100)
+    r3 = ffplanner.plan(serial)
+    vp = np.abs(r3.v[:, serial.problem.system.passive_v])
+    assert MOVING < vp[-1].max() < END_SHARE * vp.max()
+    assert _end_note(serial, r3) is None
 
 
 @pytest.mark.slow

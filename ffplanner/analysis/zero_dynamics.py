@@ -34,6 +34,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.linalg as sla
@@ -250,6 +251,16 @@ class HorizonAdvice:
             "suggested_post": self.post,
             "n_time_constants": self.n_time_constants,
         }
+
+
+def unstable_end_rate(record: dict[str, Any] | None) -> float | None:
+    """The largest growth rate [1/s] of the zero dynamics at the end in a plan's record
+    (``HorizonAdvice.as_dict``, ``Result.info.zero_dynamics``): ``0`` without an unstable
+    mode there, ``None`` without a record."""
+    if record is None:
+        return None
+    rates = [re for re, _ in record["eigenvalues_end"] if re > ZeroDynamics.marginal_tol]
+    return max(rates, default=0.0)
 
 
 def suggest_horizon(

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ffplanner.analysis.boundary import moving_start
+from ffplanner.analysis.boundary import moving_end, moving_start
+from ffplanner.analysis.zero_dynamics import unstable_end_rate
 from ffplanner.errors import ConfigError
 from ffplanner.planner import plan
 from ffplanner.problem.task import load_task
@@ -183,9 +184,14 @@ def run(args) -> int:
         lines.append(f"start: sequenced from {steps} (the setup time includes them)")
     if result.accuracy is not None:
         lines += result.accuracy.lines()
-    note = moving_start(result, task.problem.rest, task.problem.system.model.gravity.linear)
-    if note is not None:
-        lines.append(f"note: {note}")
+    problem = task.problem
+    gravity = problem.system.model.gravity.linear
+    passive = np.asarray(problem.system.passive_v, dtype=int)
+    notes = (
+        moving_start(result, problem.rest, gravity),
+        moving_end(result, problem.rest, passive, unstable_end_rate(result.info.zero_dynamics)),
+    )
+    lines += [f"note: {note}" for note in notes if note is not None]
     if not result.converged:
         write_run(result, diag)
         print("\n".join(lines), file=sys.stderr)
