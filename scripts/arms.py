@@ -247,6 +247,13 @@ def derive(arm: dict) -> dict:
     jp = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
     jw = pin.getFrameJacobian(model, data, fid, pin.LOCAL)[3:]
     act = [k for k in range(model.nv) if k != iv]
+    if len(act) < 3:
+        # the output here is always the frame's 3-D position: a planar arm or a finger
+        # needs a task of its own (components x, y or y only; docs/any-urdf.md)
+        raise SystemExit(
+            f"{arm['robot']}: {len(act)} actuated joint(s) besides the elastic one; this "
+            "script holds the frame's 3-D position, which needs at least 3"
+        )
     n_rot = min(3, len(act) - 3)
     best = None
     for comps in itertools.combinations(range(3), n_rot):
