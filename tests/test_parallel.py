@@ -4,6 +4,7 @@ Paper: J = 1.2864e-3 after 20 iterations (its exact geometry is unknown); an
 independent model of this reading: J ≈ 1.7e-3. We test the order of magnitude."""
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from factories import ROOT, given_grid_task
 
@@ -11,6 +12,7 @@ import ffplanner
 from ffplanner.analysis.servo_ivp import integrate_servo
 from ffplanner.analysis.zero_dynamics import zero_dynamics
 from ffplanner.model.absolute import AbsoluteSystem
+from ffplanner.model.output_kinematics import support_velocities
 from ffplanner.transcription.guess import rigid_guess
 
 TASK = ROOT / "robots" / "parallel_3rpr" / "task.yaml"
@@ -98,27 +100,50 @@ def test_absolute_orientation_output_derivatives():
 
 
 @pytest.mark.slow  # whole plans: the full suite only
+@pytest.mark.parametrize("stabilized", [False, True])
 @pytest.mark.parametrize("rest", ["all", "passive"])
 @pytest.mark.parametrize("robot", ["fourbar", "parallel_3rpr"])
-def test_closed_loops_start_at_rest_without_repeated_rows(tmp_path, robot, rest):
+def test_closed_loops_start_at_rest_without_repeated_rows(tmp_path, robot, rest, stabilized):
     """`rest: {start: all}` on a closed-loop machine: every velocity vanishes at the first
     node, so the velocity-level closure B(q_1) v_1 = 0 of the consistent start holds
     already; its rows repeated m of the rest rows and the SQP stalled (four-bar:
     max_iterations; 3-RPR: unresolved at 167 nodes). With the passive joints at rest,
     the m closure rows on the nu <= m actuated velocities stop those too (four-bar: 4 rows
-    on 3 velocities, max_iterations; 3-RPR 12 rows on 9, 21 iterations). Now all converge,
-    at rest."""
+    on 3 velocities, max_iterations; 3-RPR 12 rows on 9, 21 iterations). With stabilized
+    rows, J_y v = 0 pins the ny joints that move the outputs (on the tree cut open at the
+    loops: not the other legs' actuators), so the rest rows leave those out (before:
+    four-bar max_iterations, 3-RPR line_search_failed). Now all converge, at rest."""
     import shutil
 
     folder = tmp_path / robot
     shutil.copytree(ROOT / "robots" / robot, folder)
     with (folder / "task.yaml").open("a", encoding="utf-8") as f:
         f.write(f"\nrest: {{start: {rest}}}\n")
-    task = ffplanner.load_task(folder / "task.yaml")
+    task = ffplanner.load_task(folder / "task.yaml").override(stabilized=stabilized)
     nlp = ffplanner.planner.build(task.problem, task.transcription)
-    assert "start_clos" not in nlp.rows and len(nlp.rest_v[0]) == nlp.nv
+    pinned = nlp.ny if stabilized else 0  # by J_y v = 0: on the output's own leg
+    assert "start_clos" not in nlp.rows and len(nlp.rest_v[0]) == nlp.nv - pinned
     r = ffplanner.plan(task)
     assert r.status is ffplanner.Status.CONVERGED, r.accuracy.reason if r.accuracy else r.status
     assert r.iterations <= 10  # the last level's; the stalls above took 21 to 50
     assert np.abs(r.v[0]).max() <= 1e-12
     assert r.residuals["max_constraint_violation"] <= 1e-9
+
+
+def test_outputs_move_only_with_their_own_leg():
+    """On the 3-RPR cut open at its loops the plate hangs on leg 1: only base1, slide1 and
+    vertex1 move its frame (the stabilized rows' branch, which the rest rows leave out);
+    on the four-bar the coupler point moves with the crank and the coupler joint."""
+    for robot, want in (
+        ("parallel_3rpr", {"base1", "slide1", "vertex1"}),
+        ("fourbar", {"crank", "coupler_joint"}),
+    ):
+        system = ffplanner.System.from_file(ROOT / "robots" / robot / "system.yaml")
+        cols = support_velocities(system.model, system.outputs)
+        names = {
+            n for n in system.model.names[1:] if system.model.joints[system.model.getJointId(n)].idx_v in cols
+        }
+        assert names == want
+        J = np.vstack([system.output_jacobian(pin.randomConfiguration(system.model)) for _ in range(3)])
+        others = np.setdiff1d(np.arange(system.nv), cols)
+        assert np.abs(J[:, others]).max() == 0.0 and np.abs(J[:, cols]).max() > 0.0

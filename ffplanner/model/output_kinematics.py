@@ -250,3 +250,20 @@ class OutputKinematics:
                     support[jm.idx_v : jm.idx_v + jm.nv] = True
             per_output.append((joints.index(j), frame.placement.translation.copy(), support, sl, rows))
         return joints, per_output
+
+
+def support_velocities(model: pin.Model, outputs: list[Output]) -> np.ndarray:
+    """The velocity indices of the joints that move the outputs' frames (and the frames
+    they are measured in), in the tree's order: the only columns of the output Jacobian
+    that can be nonzero. On a machine cut open at its loops, the actuators of the other
+    branches are not among them."""
+    joints: list[int] = []
+    for o in outputs:
+        for fid in (o.frame_id, o.relative_id):
+            if fid < 0:
+                continue
+            for j in model.supports[int(model.frames[fid].parentJoint)]:
+                if j > 0 and j not in joints:
+                    joints.append(int(j))
+    joints.sort()
+    return np.array([model.joints[j].idx_v + i for j in joints for i in range(model.joints[j].nv)], dtype=int)
