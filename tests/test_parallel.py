@@ -147,3 +147,33 @@ def test_outputs_move_only_with_their_own_leg():
         J = np.vstack([system.output_jacobian(pin.randomConfiguration(system.model)) for _ in range(3)])
         others = np.setdiff1d(np.arange(system.nv), cols)
         assert np.abs(J[:, others]).max() == 0.0 and np.abs(J[:, cols]).max() > 0.0
+
+
+@pytest.mark.slow  # whole plans: the full suite only
+@pytest.mark.parametrize("stabilized", [False, True])
+@pytest.mark.parametrize("rest", ["{end: passive}", "{start: all, end: all}"])
+@pytest.mark.parametrize("robot", ["fourbar", "parallel_3rpr"])
+def test_closed_loops_end_at_rest_with_rows_for_the_internal_motion(tmp_path, robot, rest, stabilized):
+    """At the last node the velocities follow from the nodes before, and with the outputs
+    held and the loops closed only nv − m − ny are left to stop: the 3-RPR's elastic joint
+    (one row, where `end: passive` gave five), the four-bar none (a fully actuated loop).
+    Rows for more stalled the SQP with the constraints met (3-RPR `end: passive`:
+    line_search_failed, stationarity 80; four-bar `end: all`: line_search_failed). Now
+    all converge, and the held outputs and closures stop every velocity with them."""
+    import shutil
+
+    folder = tmp_path / robot
+    shutil.copytree(ROOT / "robots" / robot, folder)
+    with (folder / "task.yaml").open("a", encoding="utf-8") as f:
+        f.write(f"\nrest: {rest}\n")
+    task = ffplanner.load_task(folder / "task.yaml").override(stabilized=stabilized)
+    system = task.problem.system
+    nlp = ffplanner.planner.build(task.problem, task.transcription)
+    internal = [i for i in system.passive_v if system.K[i] > 0]  # 3-RPR: spring2; four-bar: none
+    assert list(nlp.rest_v[1]) == internal and len(internal) == nlp.nv - nlp.m - nlp.ny
+    r = ffplanner.plan(task)
+    assert r.status is ffplanner.Status.CONVERGED, r.accuracy.reason if r.accuracy else r.status
+    assert r.iterations <= 10
+    # every velocity stops: exactly with the row (3-RPR), else to the scheme's O(h)
+    # decay over the post-actuation (four-bar: 3e-5 of its largest speed, as without rows)
+    assert np.abs(r.v[-1]).max() <= (1e-8 if internal else 1e-4) * np.abs(r.v).max()

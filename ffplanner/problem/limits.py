@@ -179,6 +179,9 @@ class Rest:
     iterations; ``end`` with all coordinates does not (forcing the discrete actuated
     velocities of the generalized-α scheme to zero at the last node excites its
     spurious mode: QP steps of 1e5 in ``qdd``); use ``coordinates="passive"`` there.
+    The transcription leaves out rows that other rows already imply (loop closures,
+    stabilized servo rows; on a closed-loop machine the end rows cover its internal
+    motion only): docs/solver.md, "Rows that would repeat others".
 
     With exact servo constraints the internal (zero) dynamics is autonomous while the
     outputs are held, so each condition removes freedom from the pre-/post-actuation

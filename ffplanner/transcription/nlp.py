@@ -36,13 +36,12 @@ import scipy.sparse as sp
 
 from ffplanner.analysis.zero_dynamics import HorizonAdvice
 from ffplanner.errors import ConfigError
-from ffplanner.model.output_kinematics import support_velocities
-from ffplanner.model.system import System
 from ffplanner.transcription.cost import Cost
 from ffplanner.transcription.data import NLPData
 from ffplanner.transcription.layout import NodeLayout, RowLayout
 from ffplanner.transcription.pattern import Pattern
 from ffplanner.transcription.rows_dynamics import DynamicsRows
+from ffplanner.transcription.rows_rest import rest_rows
 from ffplanner.transcription.rows_scheme import SchemeRows
 from ffplanner.transcription.rows_servo import ServoRows
 from ffplanner.transcription.scheme import GeneralizedAlpha
@@ -264,35 +263,12 @@ class NLP:
             R.add("servo_v", "node", ny)
             R.add("start_ggl", "first", ny)
         rest = self.problem.rest
-        # rest rows: the velocities of the coordinates in self.rest_v[0] vanish at node 1,
-        # those in self.rest_v[1] at node N
-        passive = np.asarray(self.system.passive_v, dtype=int)
-
-        def requested(end: bool) -> np.ndarray:
-            return passive if rest.at(end) == "passive" else np.arange(nv)
-
-        def resting(end: bool, want: np.ndarray) -> np.ndarray:
-            k = -1 if end else 0
-            if self.stabilized and self.nu == ny and np.allclose(self.yd_des[k], 0.0):
-                # the stabilized rows J_y v = ẏ_d = 0 at this node pin the velocities of
-                # ny joints that move the outputs (where J_y is invertible on them; the
-                # guess checks the actuated ones): rest rows for those too would repeat
-                # ny rows, a rank-deficient Jacobian (the Kinova with rest at the start
-                # stalled to 2529 nodes, 126 s, unresolved; the four-bar and the 3-RPR
-                # ended max_iterations and line_search_failed)
-                branch = self._output_branch()
-                return want if branch is None else np.setdiff1d(want, branch)
-            return want
-
-        want = requested(False)
-        if m and rest.start and len(want) + m >= nv:
-            # the m rows B(q_1) v_1 = 0 on the nv − |rest| velocities left free there:
-            # as many rows as unknowns or more, so (away from a singular pose) every
-            # velocity rests, and rows for both would repeat some (the four-bar with
-            # rest: {start: passive}: 4 rows on 3 velocities, max_iterations)
-            want = np.arange(nv)
-        self.rest_v = (resting(False, want), resting(True, requested(True)))
-        all_at_rest = rest.start and len(want) == nv
+        # rest rows: the velocities in self.rest_v[0] vanish at node 1, those in
+        # self.rest_v[1] at node N (less the rows other blocks imply: rows_rest)
+        yd = self.yd_des
+        chosen = rest_rows(self.system, rest, m, self.nu, ny, self.stabilized, yd[0], yd[-1])
+        self.rest_v = (chosen.start, chosen.end)
+        all_at_rest = chosen.all_at_start
         if m and self.options.consistent_start and not all_at_rest:
             # consistent DAE start: the velocity-level closure B(q_1) v_1 = 0 (without it
             # the generalized-alpha velocities drift off the constraint at O(h)); with
@@ -306,20 +282,6 @@ class NLP:
         self.rows = R
         self.row = R.slices
         self.n_eq = R.n_eq
-
-    def _output_branch(self) -> np.ndarray | None:
-        """ny velocities on which the stabilized rows J_y v = 0 are invertible: the
-        actuated ones without loop closures (nu = ny), else the joints that move the
-        outputs, actuated first (a machine cut open at its loops: the other branches'
-        actuators do not move the outputs' frames); ``None`` in absolute coordinates
-        (every body's own: no tree to read it from)."""
-        if not self.m:
-            return np.asarray(self.system.actuated_v, dtype=int)
-        if not isinstance(self.system, System):
-            return None
-        support = support_velocities(self.system.model, self.system.outputs)
-        act = np.isin(support, self.system.actuated_v)
-        return np.concatenate([support[act], support[~act]])[: self.ny]
 
     def _jacobian_setup(self) -> None:
         P = Pattern((self.n_eq, self.n))

@@ -1,0 +1,89 @@
+"""Which velocities the rest rows stop: ``rest: {start: …, end: …}`` less the rows that
+other blocks already imply.
+
+A Jacobian with the same row twice has lost rank, and the SQP's multipliers and
+stationarity measure run away; docs/solver.md ("Rows that would repeat others") has
+each case with its figures:
+
+- at the first node, on a closed-loop machine, the m rows ``B(q_1) v_1 = 0`` on the
+  velocities the rest rows leave free stop those too when there are at most m of them:
+  the rest rows then cover every velocity (and the NLP drops the start closure);
+- at an end where the path is at rest, stabilized servo rows ``J_y v = ẏ_d = 0`` pin ny
+  velocities of joints that move the outputs: the rest rows leave those out;
+- at the last node of a closed-loop machine the velocities follow from the nodes before,
+  and with the outputs held and the loops closed only ``nv − m − ny`` of them (the
+  internal motion) are left to stop: the rest rows cover that many passive joints.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ffplanner.model.output_kinematics import support_velocities
+from ffplanner.model.system import System
+from ffplanner.problem.limits import Rest
+
+
+@dataclass(frozen=True)
+class RestRows:
+    """The velocity indices whose rest rows are written at the first and the last node,
+    and whether every velocity rests at the first (then ``B(q_1) v_1 = 0`` is implied)."""
+
+    start: np.ndarray
+    end: np.ndarray
+    all_at_start: bool
+
+
+def rest_rows(
+    system, rest: Rest, m: int, nu: int, ny: int, stabilized: bool, yd_start: np.ndarray, yd_end: np.ndarray
+) -> RestRows:
+    """The rest rows of a transcription: ``system`` (minimal or absolute), its ``m``
+    closure rows, ``nu`` controls and ``ny`` output components, whether the servo rows
+    are stabilized, and the desired output velocities at the first and last node."""
+    nv = system.nv
+    passive = np.asarray(system.passive_v, dtype=int)
+
+    def requested(end: bool) -> np.ndarray:
+        return passive if rest.at(end) == "passive" else np.arange(nv)
+
+    def pinned(want: np.ndarray, yd: np.ndarray) -> np.ndarray:
+        if stabilized and nu == ny and np.allclose(yd, 0.0):
+            branch = output_branch(system, m, ny)
+            return want if branch is None else np.setdiff1d(want, branch)
+        return want
+
+    want = requested(False)
+    if m and rest.start and len(want) + m >= nv:
+        want = np.arange(nv)  # the closure rows stop the velocities the rest rows leave
+    end = requested(True)
+    if m and isinstance(system, System) and np.allclose(yd_end, 0.0):
+        end = internal_motion(system, end, m, ny)
+    return RestRows(pinned(want, yd_start), pinned(end, yd_end), bool(rest.start) and len(want) == nv)
+
+
+def internal_motion(system: System, want: np.ndarray, m: int, ny: int) -> np.ndarray:
+    """``nv − m − ny`` of the velocities ``want`` (the passive joints with a spring first,
+    then with a damper, then the others): what is left to stop at the last node of a
+    closed-loop machine with its outputs held (the 3-RPR: its elastic joint; the
+    four-bar, a fully actuated loop: none)."""
+    n_z = max(system.nv - m - ny, 0)
+    K, D = system.K, system.D
+    order = sorted(want, key=lambda i: (K[i] <= 0, D[i] <= 0, i))
+    return np.sort(np.asarray(order[:n_z], dtype=int))
+
+
+def output_branch(system, m: int, ny: int) -> np.ndarray | None:
+    """ny velocities on which the stabilized rows ``J_y v = 0`` are invertible: the
+    actuated ones without loop closures (nu = ny; the guess checks them), else the joints
+    that move the outputs, actuated first (on a machine cut open at its loops the other
+    branches' actuators do not move the outputs' frames); ``None`` in absolute
+    coordinates (no tree to read them from)."""
+    if not m:
+        return np.asarray(system.actuated_v, dtype=int)
+    if not isinstance(system, System):
+        return None
+    support = support_velocities(system.model, system.outputs)
+    act = np.isin(support, system.actuated_v)
+    return np.concatenate([support[act], support[~act]])[:ny]
