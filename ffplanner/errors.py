@@ -185,7 +185,9 @@ class SingularOutputError(FFPlannerError):
 
     Attributes: node (0-based), time [s], outputs (labels ``name.axis`` of the
     components that lose control), joints (the joints whose combination moves no
-    output), sigma_min (smallest singular value), sigma_max (largest).
+    output), sigma_min (smallest singular value), sigma_max (largest), held (the joints
+    the guess holds, when the rank is lost at every pose tried: the output choice and
+    the held joints are the cause, not the pose; else ``None``).
     """
 
     def __init__(
@@ -196,6 +198,7 @@ class SingularOutputError(FFPlannerError):
         joints: list[str],
         sigma_min: float,
         sigma_max: float,
+        held: list[str] | None = None,
     ) -> None:
         self.node = node
         self.time = time
@@ -203,13 +206,25 @@ class SingularOutputError(FFPlannerError):
         self.joints = list(joints)
         self.sigma_min = sigma_min
         self.sigma_max = sigma_max
+        self.held = None if held is None else list(held)
+        if held is None:
+            fix = (
+                "choose other output components (or actuate another joint), or start from "
+                "a pose away from this singularity (initial_guess.seed)"
+            )
+        else:
+            fix = (
+                f"the rank is lost at every pose tried, not only here: with {', '.join(held)} "
+                "held, the actuated joints cannot move these components independently "
+                "anywhere, so another seed does not help; make another joint the elastic one, "
+                "or drop one of these output components"
+            )
         super().__init__(
             f"the output Jacobian w.r.t. the actuated joints loses rank at node {node} "
             f"(t = {time:.4f} s): smallest singular value {sigma_min:.3e} (largest "
             f"{sigma_max:.3e}); the components {', '.join(self.outputs)} cannot be moved "
             f"independently, the joints {', '.join(self.joints)} move in a combination that "
-            "moves no output; choose other output components (or actuate another joint), or "
-            "start from a pose away from this singularity (initial_guess.seed)"
+            f"moves no output; {fix}"
         )
 
 

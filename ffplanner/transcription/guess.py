@@ -102,7 +102,30 @@ def singular_output(
     names = system.coordinate_names
     outs = [rows[i] for i in np.flatnonzero(u > 0.2 * u.max())]
     joints = [f"{names[cols[i]]} ({Vt[-1, i]:+.2f})" for i in np.flatnonzero(v > 0.2 * v.max())]
-    return SingularOutputError(node, time, outs, joints, smin, smax)
+    held = [names[i] for i in np.setdiff1d(np.arange(system.nv), cols)]
+    structural = _singular_everywhere(system, q, cols)
+    return SingularOutputError(node, time, outs, joints, smin, smax, held if structural else None)
+
+
+#: rank lost at every pose tried: the smallest singular value under this fraction of the
+#: largest (a structural loss is at rounding level: the Panda with joint 4 held, 1.7e-16)
+STRUCTURAL = 1e-9
+
+
+def _singular_everywhere(system, q: np.ndarray, cols: np.ndarray, samples: int = 4) -> bool:
+    """Whether ``J_y`` over ``cols`` has lost rank at ``samples`` poses around ``q`` too
+    (every coordinate moved by up to 1 rad, seeded): a loss of the output choice and the
+    joints held, not of the pose (the Panda with its elbow held keeps the shoulder-wrist
+    distance at every pose). Not on closed loops (the poses would leave the loop)."""
+    if system.nlam:
+        return False
+    rng = np.random.default_rng(0)
+    for _ in range(samples):
+        qs = pin.integrate(system.model, q, rng.uniform(-1.0, 1.0, system.nv))
+        svd = _restricted_svd(system, qs, cols, system.ny)
+        if svd is None or svd[1][-1] > STRUCTURAL * max(float(svd[1][0]), 1.0):
+            return False
+    return True
 
 
 #: an output Jacobian over the actuated joints whose smallest singular value is below
