@@ -65,12 +65,13 @@ def rest_rows(
 
 def internal_motion(system: System, want: np.ndarray, m: int, ny: int) -> np.ndarray:
     """``nv − m − ny`` of the velocities ``want`` (the passive joints with a spring first,
-    then with a damper, then the others): what is left to stop at the last node of a
-    closed-loop machine with its outputs held (the 3-RPR: its elastic joint; the
-    four-bar, a fully actuated loop: none)."""
+    then with a damper, then the other passive ones, then the actuated): what is left
+    to stop at the last node of a closed-loop machine with its outputs held (the 3-RPR:
+    its elastic joint; the four-bar, a fully actuated loop: none)."""
     n_z = max(system.nv - m - ny, 0)
     K, D = system.K, system.D
-    order = sorted(want, key=lambda i: (K[i] <= 0, D[i] <= 0, i))
+    passive = set(int(i) for i in system.passive_v)
+    order = sorted(want, key=lambda i: (int(i) not in passive, K[i] <= 0, D[i] <= 0, i))
     return np.sort(np.asarray(order[:n_z], dtype=int))
 
 
