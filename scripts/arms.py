@@ -1,18 +1,19 @@
 """Plan unseen example-robot-data arms with one elastic joint, with default settings.
 
-For each arm below the script writes a ``system.yaml`` and a ``task.yaml`` into
-``OUT/<arm>/`` and plans it as ``python3 -m ffplanner plan TASK --out DIR`` would (the
-package's defaults; nothing tuned per arm), then replays the plan with PD (kp 100, kd 20)
-and with PD alone and prints one table row per arm. What is set per arm is what a user
-would set: the elastic joint, the joints locked (grippers), the output frame, a seed pose
-on the wanted inverse-kinematics branch and a short path. Derived, not chosen:
+For each arm of ``scripts/arms_catalog.py`` the script writes a ``system.yaml`` and a
+``task.yaml`` into ``OUT/<arm>/`` and plans it as ``python3 -m ffplanner plan TASK --out
+DIR`` would (the package's defaults; nothing tuned per arm), then replays the plan with
+PD (kp 100, kd 20) and with PD alone and prints one table row per arm. What is set per
+arm is what a user would set: the elastic joint, the joints locked (grippers, other
+limbs), the output frame, a seed pose on the wanted inverse-kinematics branch and a
+short path. Derived, not chosen:
 
 - the spring: relaxed at the seed's angle (gravity deflects it; the guess finds the
   static equilibrium), stiffness so that gravity deflects it at most 0.05 rad and its
   joint mode (the rest of the arm held) is at least 5 Hz, 10 % damping of that mode;
-- the output: the 3-D position of the frame plus as many orientation components (in the
-  start orientation's axes) as the actuators allow, those whose Jacobian over the
-  actuated joints is best conditioned at the seed;
+- the output: the frame's position (x, y, z, or the arm's ``pos`` on planar arms) plus
+  as many orientation components (in the start orientation's axes) as the actuators
+  allow, those whose Jacobian over the actuated joints is best conditioned at the seed;
 - pre/post-actuation: the zero-dynamics advice (5 time constants) of a first build,
   rounded up to 0.1 s, at least 0.3 s and at most 2 s; 40 nodes per second.
 
@@ -35,177 +36,16 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import yaml
+from arms_catalog import ARMS  # the script's own folder
 
 import ffplanner
 from ffplanner.analysis.replay import ReplayOptions, replay
 from ffplanner.analysis.zero_dynamics import check_horizon
+from ffplanner.model import robots
 from ffplanner.model.load import load_system
 from ffplanner.model.urdf_model import frame_id
 from ffplanner.planner import build
 from ffplanner.transcription.guess import rigid_guess
-
-# robot, elastic joint, locked joints, output frame, seed [rad], path:
-# ("line", direction, length [m]) or ("arc", radius [m], angle [deg], axis 1, axis 2)
-# the UR arms share one seed: elbow up, tool pointing down
-UR_SEED = {"shoulder_lift_joint": -1.3, "elbow_joint": 1.6, "wrist_1_joint": -1.25, "wrist_2_joint": -1.5708}
-KINOVA_SEED = {f"j2s6s200_joint_{i + 1}": x for i, x in enumerate([4.80, 2.92, 1.00, 4.20, 1.44, 1.32])}
-PANDA_SEED = {
-    "panda_joint2": -0.3,
-    "panda_joint3": 0.6,
-    "panda_joint4": -2.0,
-    "panda_joint6": 1.9,
-    "panda_joint7": 0.785,
-}
-
-ARMS: dict[str, dict] = {
-    "ur3": dict(
-        robot="ur3_robot",
-        elastic="elbow_joint",
-        frame="tool0",
-        seed=UR_SEED,
-        path=("line", [0.0, 1.0, 0.0], 0.1),
-    ),
-    "ur5_shoulder": dict(
-        robot="ur5",
-        elastic="shoulder_lift_joint",
-        frame="tool0",
-        seed=UR_SEED,
-        path=("line", [0.0, 1.0, 0.0], 0.1),
-    ),
-    "ur10_elbow": dict(
-        robot="ur10",
-        elastic="elbow_joint",
-        frame="tool0",
-        seed=UR_SEED,
-        path=("arc", 0.1, 120.0, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]),
-    ),
-    "ur10_wrist": dict(
-        robot="ur10",
-        elastic="wrist_1_joint",
-        frame="tool0",
-        seed=UR_SEED,
-        path=("line", [0.0, 0.0, 1.0], 0.1),
-    ),
-    "ur5_base": dict(
-        robot="ur5",
-        elastic="shoulder_pan_joint",
-        frame="tool0",
-        seed=UR_SEED,
-        path=("line", [1.0, 0.0, 0.0], 0.1),
-    ),
-    "panda_elbow": dict(
-        robot="panda",
-        elastic="panda_joint4",
-        locked={"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02},
-        frame="panda_hand_tcp",
-        seed=PANDA_SEED,
-        path=("arc", 0.08, 150.0, [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]),
-    ),
-    "kinova_wrist": dict(
-        robot="kinova",
-        elastic="j2s6s200_joint_5",
-        frame="j2s6s200_end_effector",
-        seed=KINOVA_SEED,
-        path=("line", [0.0, 1.0, 0.0], 0.1),
-    ),
-    "z1_shoulder": dict(
-        robot="z1",
-        elastic="joint2",
-        locked={"jointGripper": 0.0},
-        frame="gripperStator",
-        seed={"joint2": 1.0, "joint3": -1.2, "joint4": 0.2},
-        path=("line", [-1.0, 0.0, 0.0], 0.1),
-    ),
-    "xarm7": dict(
-        robot="xarm7",
-        elastic="joint3",
-        frame="link_eef",
-        seed={"joint2": 0.2, "joint4": 1.0, "joint6": 0.8},
-        path=("line", [0.0, 1.0, 0.0], 0.15),
-    ),
-    "z1": dict(
-        robot="z1",
-        elastic="joint3",
-        locked={"jointGripper": 0.0},
-        frame="gripperStator",
-        seed={"joint2": 1.0, "joint3": -1.2, "joint4": 0.2},
-        path=("line", [0.0, 1.0, 0.0], 0.1),
-    ),
-    "so100": dict(
-        robot="so100",
-        elastic="elbow_flex",
-        locked={"gripper": 0.0},
-        frame="gripper",
-        seed={"shoulder_lift": 1.5, "elbow_flex": -1.5, "wrist_flex": 0.5},
-        path=("line", [1.0, 0.0, 0.0], 0.05),
-    ),
-    "so101": dict(
-        robot="so101",
-        elastic="elbow_flex",
-        locked={"gripper": 0.0},
-        frame="gripper_frame_link",
-        seed={"shoulder_lift": -0.8, "elbow_flex": 0.8, "wrist_flex": 0.5},
-        path=("line", [0.0, 1.0, 0.0], 0.05),
-    ),
-    "kinova_shoulder": dict(
-        robot="kinova",
-        elastic="j2s6s200_joint_2",
-        frame="j2s6s200_end_effector",
-        seed=KINOVA_SEED,
-        path=("line", [1.0, 0.0, 0.0], 0.1),
-    ),
-    "panda_shoulder": dict(
-        robot="panda",
-        elastic="panda_joint2",
-        locked={"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02},
-        frame="panda_hand_tcp",
-        seed=PANDA_SEED,
-        path=("line", [0.0, 0.0, -1.0], 0.1),
-    ),
-    "tiago_shoulder": dict(
-        robot="tiago_no_hand",
-        elastic="arm_2_joint",
-        locked={
-            "torso_lift_joint": 0.15,
-            "head_1_joint": 0.0,
-            "head_2_joint": 0.0,
-            "wheel_left_joint": 0.0,
-            "wheel_right_joint": 0.0,
-        },
-        frame="arm_tool_link",
-        seed={"arm_1_joint": 0.2, "arm_2_joint": -0.3, "arm_4_joint": 1.5, "arm_6_joint": -1.0},
-        path=("line", [0.0, 0.0, 1.0], 0.1),
-    ),
-    "baxter_left_shoulder": dict(
-        robot="baxter",
-        elastic="left_s1",
-        locked={
-            "head_pan": 0.0,
-            "l_gripper_l_finger_joint": 0.0,
-            "l_gripper_r_finger_joint": 0.0,
-            "right_s0": 0.0,
-            "right_s1": 0.0,
-            "right_e0": 0.0,
-            "right_e1": 0.0,
-            "right_w0": 0.0,
-            "right_w1": 0.0,
-            "right_w2": 0.0,
-            "r_gripper_l_finger_joint": 0.0,
-            "r_gripper_r_finger_joint": 0.0,
-        },
-        frame="left_gripper",
-        seed={"left_s1": -0.5, "left_e1": 1.2, "left_w1": 0.8},
-        path=("line", [0.0, 0.0, 1.0], 0.1),
-    ),
-    "talos_left_arm": dict(
-        robot="talos_left_arm",
-        elastic="arm_left_2_joint",
-        locked={"gripper_left_joint": 0.0},
-        frame="wrist_left_ft_tool_link",
-        seed={"arm_left_2_joint": 0.3, "arm_left_4_joint": -1.2},
-        path=("line", [0.0, 0.0, 1.0], 0.1),
-    ),
-}
 
 
 def _pose(model: pin.Model, seed: dict[str, float]) -> np.ndarray:
@@ -220,13 +60,41 @@ def _pose(model: pin.Model, seed: dict[str, float]) -> np.ndarray:
     return q
 
 
+def _tool(arm: dict) -> dict:
+    """The tool point's output: the frame's position components ``pos`` (default x, y, z),
+    at ``offset`` [m] in the frame when given."""
+    out: dict = {"frame": arm["frame"], "components": list(arm.get("pos", ["x", "y", "z"]))}
+    if arm.get("offset"):
+        out["offset"] = list(arm["offset"])
+    return out
+
+
+def locked(arm: dict) -> dict[str, float]:
+    """The locked joints: ``locked``, or with ``arm_joints`` every joint but those (a
+    humanoid's other limbs), at ``locked`` or 0 rad clipped into the URDF's limits."""
+    values = dict(arm.get("locked", {}))
+    if "arm_joints" not in arm:
+        return values
+    model = pin.buildModelFromUrdf(str(robots.urdf_path(arm["robot"])))
+    out = {}
+    for j in range(1, model.njoints):
+        name, jm = model.names[j], model.joints[j]
+        if name in arm["arm_joints"]:
+            continue
+        v = values.get(name, 0.0)
+        if jm.nq == 1 and model.lowerPositionLimit[jm.idx_q] < model.upperPositionLimit[jm.idx_q]:
+            v = min(max(v, model.lowerPositionLimit[jm.idx_q]), model.upperPositionLimit[jm.idx_q])
+        out[name] = float(v)
+    return out
+
+
 def derive(arm: dict) -> dict:
     """Spring, reference orientation, orientation components and path from the seed."""
     tmp = load_system(
         arm["robot"],
         {arm["elastic"]: {"stiffness": 1.0, "damping": 0.0}},
-        {"tool": {"frame": arm["frame"], "components": ["x", "y", "z"]}},
-        locked=arm.get("locked"),
+        {"tool": _tool(arm)},
+        locked=locked(arm),
     )
     model = tmp.model
     data = model.createData()
@@ -242,19 +110,18 @@ def derive(arm: dict) -> dict:
     pin.framesForwardKinematics(model, data, q)
     pin.computeJointJacobians(model, data, q)
     oMf = data.oMf[fid]
-    p0 = oMf.translation.copy()
+    p0 = tmp.output(q)  # the tool point's position components
     rpy = pin.rpy.matrixToRpy(oMf.rotation)
-    jp = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+    jp = tmp.output_jacobian(q)
     jw = pin.getFrameJacobian(model, data, fid, pin.LOCAL)[3:]
     act = [k for k in range(model.nv) if k != iv]
-    if len(act) < 3:
-        # the output here is always the frame's 3-D position: a planar arm or a finger
-        # needs a task of its own (components x, y or y only; docs/any-urdf.md)
+    if len(act) < len(p0):
+        # a planar arm or a finger: give it fewer position components ("pos")
         raise SystemExit(
-            f"{arm['robot']}: {len(act)} actuated joint(s) besides the elastic one; this "
-            "script holds the frame's 3-D position, which needs at least 3"
+            f"{arm['robot']}: {len(act)} actuated joint(s) besides the elastic one for "
+            f"{len(p0)} position components; set 'pos' to at most {len(act)} of x, y, z"
         )
-    n_rot = min(3, len(act) - 3)
+    n_rot = min(3, len(act) - len(p0))
     best = None
     for comps in itertools.combinations(range(3), n_rot):
         jac = np.vstack([jp, jw[list(comps)]])[:, act]
@@ -306,7 +173,7 @@ def write(
             arm["elastic"]: {"stiffness": der["stiffness"], "damping": der["damping"], "rest": der["rest"]}
         },
         "outputs": {
-            "tool": {"frame": arm["frame"], "components": ["x", "y", "z"]},
+            "tool": _tool(arm),
             "tool_rot": {
                 "frame": arm["frame"],
                 "kind": "orientation",
@@ -315,8 +182,8 @@ def write(
             },
         },
     }
-    if arm.get("locked"):
-        system["locked"] = arm["locked"]
+    if locked(arm):
+        system["locked"] = locked(arm)
     nodes = max(60, int(round(40 * (pre + 1.0 + post))))
     task = {
         "name": f"{arm_name}_path",
@@ -327,6 +194,8 @@ def write(
         "objective": [{"type": "passive_motion", "joints": [arm["elastic"]], "weight": 1.0}],
         "initial_guess": {"seed": arm["seed"]},
     }
+    if not der["components"]:  # no actuator left for an orientation component
+        del system["outputs"]["tool_rot"], task["paths"]["tool_rot"]
     if rest == "both":
         task["rest"] = {"start": "all", "end": "passive"}
     elif rest == "start":
@@ -402,8 +271,8 @@ def run(arm_name: str, out: Path, rest: str | None, check_only: bool = False) ->
         ff_pd = replay(r, s, ReplayOptions(**opts), reference=ref)
         pd = replay(r, s, ReplayOptions(**opts, feedforward=False), reference=ref, check=False)
         row.update(
-            pd_ff={o: float(ff_pd.max_deviation(o)) for o in ("tool", "tool_rot")},
-            pd_alone={o: float(pd.max_deviation(o)) for o in ("tool", "tool_rot")},
+            pd_ff={o: float(ff_pd.max_deviation(o)) for o in s.output_names},
+            pd_alone={o: float(pd.max_deviation(o)) for o in s.output_names},
         )
     except Exception as exc:  # a replay that fails is a row, not the end of the table
         row.update(replay_error=str(exc)[:300])
