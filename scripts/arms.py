@@ -1,7 +1,7 @@
 """Plan unseen example-robot-data arms with one elastic joint, with default settings.
 
-For each arm of ``scripts/arms_catalog.py`` the script writes a ``system.yaml`` and a
-``task.yaml`` into ``OUT/<arm>/`` and plans it as ``python3 -m ffplanner plan TASK --out
+For each arm of ``scripts/arms_catalog.yaml`` the script writes a ``system.yaml`` and
+a ``task.yaml`` into ``OUT/<arm>/`` and plans it as ``python3 -m ffplanner plan TASK --out
 DIR`` would (the package's defaults; nothing tuned per arm), then replays the plan with
 PD (kp 100, kd 20) and with PD alone and prints one table row per arm. What is set per
 arm is what a user would set: the elastic joint, the joints locked (grippers, other
@@ -36,7 +36,6 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import yaml
-from arms_catalog import ARMS  # the script's own folder
 
 import ffplanner
 from ffplanner.analysis.replay import ReplayOptions, replay
@@ -46,6 +45,10 @@ from ffplanner.model.load import load_system
 from ffplanner.model.urdf_model import frame_id
 from ffplanner.planner import build
 from ffplanner.transcription.guess import rigid_guess
+
+#: the arms, as a user would set them up (scripts/arms_catalog.yaml)
+CATALOG = Path(__file__).with_name("arms_catalog.yaml")
+ARMS: dict[str, dict] = yaml.safe_load(CATALOG.read_text(encoding="utf-8"))
 
 
 def _pose(model: pin.Model, seed: dict[str, float]) -> np.ndarray:

@@ -127,50 +127,25 @@ def test_a_singular_output_choice_names_the_rank_loss(tmp_path):
     assert e.held is None and "initial_guess.seed" in str(e)
 
 
-ROMEO_LEFT_ARM = [
-    "LShoulderPitch",
-    "LShoulderYaw",
-    "LElbowRoll",
-    "LElbowYaw",
-    "LWristRoll",
-    "LWristYaw",
-    "LWristPitch",
-]
-
-
 def test_a_rank_loss_at_every_pose_is_named_as_the_output_choice(tmp_path):
     """Romeo's left arm with LElbowYaw held and the full pose of the wrist (every other
-    joint locked): the six other joints cannot move the pose independently at any pose
-    (smallest singular value at rounding level at the seed and at poses around it). The
-    error says so and that another seed does not help. The Panda at its ready pose
-    (above) and Baxter with its elbow e1 held lose rank at their seeds only (Baxter: 1e-4
-    of the largest singular value 0.1 rad away, 1e-3 at 0.5 rad): the seed advice stays."""
-    import pinocchio as pin
+    joint locked; set up by scripts/arms.py as a user would): the six other joints cannot
+    move the pose independently at any pose (smallest singular value at rounding level at
+    the seed and at poses around it). The error says so and that another seed does not
+    help. The Panda at its ready pose (above) and Baxter with its elbow e1 held lose rank
+    at their seeds only (Baxter: 1e-4 of the largest singular value 0.1 rad away, 1e-3
+    at 0.5 rad): the seed advice stays."""
+    import sys
 
-    from ffplanner.model.robots import urdf_path
-
-    model = pin.buildModelFromUrdf(str(urdf_path("romeo")))
-    system = {
-        "robot": "romeo",
-        "gravity": [0.0, 0.0, -9.81],
-        "passive": {"LElbowYaw": {"stiffness": 21.0, "damping": 0.13, "rest": -1.2}},
-        "outputs": _pose_outputs("tool", "l_wrist", [-1.0485, 0.4391, -1.0491]),
-        "locked": {n: 0.0 for n in model.names[1:] if n not in ROMEO_LEFT_ARM},
-    }
-    seed = dict(LShoulderPitch=0.8, LShoulderYaw=0.3, LElbowRoll=-0.3, LElbowYaw=-1.2, LWristRoll=-0.5)
-    task = {
-        "system": "system.yaml",
-        "horizon": {"pre": 0.1, "motion": 0.3, "post": 0.1, "nodes": 8},
-        "paths": {
-            "tool": {"type": "hold", "point": [0.24098, 0.10662, 0.00075]},
-            "tool_rot": {"type": "hold", "point": [0.0, 0.0, 0.0]},
-        },
-        "initial_guess": {"seed": seed},
-    }
-    (tmp_path / "system.yaml").write_text(yaml.safe_dump(system))
-    (tmp_path / "task.yaml").write_text(yaml.safe_dump(task))
+    sys.path.insert(0, str(ROOT / "scripts"))
+    try:
+        import arms
+    finally:
+        sys.path.remove(str(ROOT / "scripts"))
+    arm = dict(arms.ARMS["romeo_shoulder"], elastic="LElbowYaw")
+    task = ffplanner.load_task(arms.write("romeo_elbow", arm, arms.derive(arm), tmp_path, 0.3, 0.3, None))
     with pytest.raises(SingularOutputError) as exc:
-        _guess(ffplanner.load_task(tmp_path / "task.yaml").override(tol=0))
+        _guess(task.override(tol=0))
     e = exc.value
     assert e.node == 0 and e.sigma_min < 1e-12 * e.sigma_max
     assert e.held == ["LElbowYaw"] and "another seed does not help" in str(e)
