@@ -77,3 +77,19 @@ def test_stabilized_rows_with_rest_at_the_start_are_not_repeated():
     assert r.status is ffplanner.Status.CONVERGED, r.accuracy.reason if r.accuracy else r.status
     assert np.abs(r.v[0]).max() <= 1e-12  # every velocity at rest all the same
     assert max(r.accuracy.estimated_output_error.values()) <= task.accuracy.tolerance
+
+
+@pytest.mark.slow  # a whole plan: the full suite only
+def test_stabilized_rows_on_a_redundant_arm_at_rest_are_not_repeated():
+    """robots/panda_redundant with `--stabilized` (six actuators for the hand's three
+    position components, rest at both ends): J_y v = 0 there pins three of the actuated
+    velocities, chosen where they raise the rank of J_y at the seed pose, and the rest
+    rows cover the other four. With rows for all seven the QP failed at the first
+    iteration (qp_failed); now the plan converges, at rest at both ends."""
+    task = ffplanner.load_task(ROOT / "robots" / "panda_redundant" / "task.yaml").override(stabilized=True)
+    nlp = ffplanner.planner.build(task.problem, task.transcription)
+    assert all(len(r) == nlp.nv - nlp.ny for r in nlp.rest_v)
+    r = ffplanner.plan(task)
+    assert r.status is ffplanner.Status.CONVERGED, r.accuracy.reason if r.accuracy else r.status
+    assert np.abs(r.v[0]).max() <= 1e-12 and np.abs(r.v[-1]).max() <= 1e-12
+    assert max(r.accuracy.estimated_output_error.values()) <= task.accuracy.tolerance

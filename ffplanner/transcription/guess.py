@@ -31,6 +31,7 @@ from ffplanner.transcription.guess_nodes import (
     SINGULAR_SOLVED,
     guess_columns,
     node_rates,
+    seed_pose,
     solve_all_nodes,
     solve_ik,
     stacked,
@@ -233,15 +234,8 @@ def rigid_guess(nlp, seed: dict[str, float] | None = None, node_by_node: bool = 
         return own
     from ffplanner.transcription.nlp import check_counts
 
-    model = system.model
     N = nlp.N
-    q = system.q_rest.copy()
-    for name, val in (seed or {}).items():
-        jm = model.joints[model.getJointId(name)]
-        if jm.nq == 1:
-            q[jm.idx_q] = val
-        elif jm.nq == 2 and jm.nv == 1:
-            q[jm.idx_q : jm.idx_q + 2] = (np.cos(val), np.sin(val))
+    q = seed_pose(system, seed)
     kin_cols = guess_columns(system)
     statics = static_coordinates(system)
     cols = np.array(sorted(set(kin_cols.tolist()) | set(statics.tolist())), dtype=int)

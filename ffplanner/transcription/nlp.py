@@ -266,7 +266,8 @@ class NLP:
         # rest rows: the velocities in self.rest_v[0] vanish at node 1, those in
         # self.rest_v[1] at node N (less the rows other blocks imply: rows_rest)
         yd = self.yd_des
-        chosen = rest_rows(self.system, rest, m, self.nu, ny, self.stabilized, yd[0], yd[-1])
+        seed = self.problem.seed
+        chosen = rest_rows(self.system, rest, m, self.nu, ny, self.stabilized, yd[0], yd[-1], seed)
         self.rest_v = (chosen.start, chosen.end)
         all_at_rest = chosen.all_at_start
         if m and self.options.consistent_start and not all_at_rest:

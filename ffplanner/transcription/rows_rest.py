@@ -24,6 +24,7 @@ import numpy as np
 from ffplanner.model.output_kinematics import support_velocities
 from ffplanner.model.system import System
 from ffplanner.problem.limits import Rest
+from ffplanner.transcription.guess_nodes import seed_pose
 
 
 @dataclass(frozen=True)
@@ -37,11 +38,20 @@ class RestRows:
 
 
 def rest_rows(
-    system, rest: Rest, m: int, nu: int, ny: int, stabilized: bool, yd_start: np.ndarray, yd_end: np.ndarray
+    system,
+    rest: Rest,
+    m: int,
+    nu: int,
+    ny: int,
+    stabilized: bool,
+    yd_start: np.ndarray,
+    yd_end: np.ndarray,
+    seed: dict[str, float] | None = None,
 ) -> RestRows:
     """The rest rows of a transcription: ``system`` (minimal or absolute), its ``m``
     closure rows, ``nu`` controls and ``ny`` output components, whether the servo rows
-    are stabilized, and the desired output velocities at the first and last node."""
+    are stabilized, the desired output velocities at the first and last node, and the
+    guess's seed pose (joint: value [rad or m]; where the output Jacobian decides)."""
     nv = system.nv
     passive = np.asarray(system.passive_v, dtype=int)
 
@@ -49,8 +59,8 @@ def rest_rows(
         return passive if rest.at(end) == "passive" else np.arange(nv)
 
     def pinned(want: np.ndarray, yd: np.ndarray) -> np.ndarray:
-        if stabilized and nu == ny and np.allclose(yd, 0.0):
-            branch = output_branch(system, m, ny)
+        if stabilized and nu >= ny and np.allclose(yd, 0.0):
+            branch = output_branch(system, m, nu, ny, seed)
             return want if branch is None else np.setdiff1d(want, branch)
         return want
 
@@ -75,16 +85,29 @@ def internal_motion(system: System, want: np.ndarray, m: int, ny: int) -> np.nda
     return np.sort(np.asarray(order[:n_z], dtype=int))
 
 
-def output_branch(system, m: int, ny: int) -> np.ndarray | None:
+def output_branch(system, m: int, nu: int, ny: int, seed: dict[str, float] | None) -> np.ndarray | None:
     """ny velocities on which the stabilized rows ``J_y v = 0`` are invertible: the
-    actuated ones without loop closures (nu = ny; the guess checks them), else the joints
-    that move the outputs, actuated first (on a machine cut open at its loops the other
-    branches' actuators do not move the outputs' frames); ``None`` in absolute
-    coordinates (no tree to read them from)."""
-    if not m:
+    actuated ones with as many actuators as output components and no loop closures (the
+    guess checks them); else, among the joints that move the outputs (on a machine cut
+    open at its loops the other branches' actuators do not), actuated first, the first
+    that raise the rank of ``J_y`` at the seed pose (a redundant arm: three of the
+    Panda's six actuated joints for the hand's position). ``None`` in absolute
+    coordinates (no tree to read them from) or where the seed pose leaves ``J_y`` short
+    of rank ny (the rows then stay)."""
+    if not m and nu == ny:
         return np.asarray(system.actuated_v, dtype=int)
     if not isinstance(system, System):
         return None
     support = support_velocities(system.model, system.outputs)
     act = np.isin(support, system.actuated_v)
-    return np.concatenate([support[act], support[~act]])[:ny]
+    order = np.concatenate([support[act], support[~act]])
+    J = system.output_jacobian(seed_pose(system, seed))
+    scale = max(float(np.linalg.norm(J, 2)), 1e-300)
+    chosen: list[int] = []
+    for j in order:
+        trial = chosen + [int(j)]
+        if np.linalg.matrix_rank(J[:, trial], tol=1e-6 * scale) == len(trial):
+            chosen = trial
+        if len(chosen) == ny:
+            return np.asarray(chosen, dtype=int)
+    return None
