@@ -35,6 +35,7 @@ import pinocchio as pin
 from scipy.integrate import solve_bvp
 
 from ffplanner.errors import FFPlannerError
+from ffplanner.model.urdf_model import with_joint_values
 
 _log = logging.getLogger(__name__)
 
@@ -81,10 +82,7 @@ class InternalDynamics:
 
     # ------------------------------------------------------------ kinematics
     def _rigid_branch(self, seed: dict[str, float]) -> np.ndarray:
-        q = self.system.q_rest.copy()
-        for name, val in (seed or {}).items():
-            jm = self.model.joints[self.model.getJointId(name)]
-            q[jm.idx_q] = val
+        q = with_joint_values(self.model, self.system.q_rest, seed or {})
         yd = self.reference(self._branch_t)[0]
         out = np.empty((len(self._branch_t), self.system.nq))
         for i in range(len(self._branch_t)):

@@ -86,19 +86,26 @@ def build_model(urdf: Path, package_dirs: list[str] | None = None, base: str = "
     return model
 
 
+def with_joint_values(model: pin.Model, q, values: dict[str, float]):
+    """A copy of the configuration ``q`` with the 1-DOF joints of ``values`` (name →
+    value [rad or m]) set: revolute and prismatic joints to the value, continuous ones
+    to ``(cos, sin)`` of it; other joints are left as they are."""
+    q = q.copy()
+    for name, value in values.items():
+        jm = model.joints[model.getJointId(name)]
+        if jm.nq == 1:
+            q[jm.idx_q] = value
+        elif jm.nq == 2 and jm.nv == 1:
+            q[jm.idx_q : jm.idx_q + 2] = (math.cos(value), math.sin(value))
+    return q
+
+
 def lock_joints(model: pin.Model, locked: dict[str, float]) -> pin.Model:
     """``model`` with the joints of ``locked`` (name → value [rad or m]) welded at their
     value: Pinocchio's ``buildReducedModel``; their links stay as frames, so outputs
     and meshes on them still work."""
-    q_ref = pin.neutral(model)
-    ids = []
-    for name, value in locked.items():
-        jm = model.joints[model.getJointId(name)]
-        ids.append(model.getJointId(name))
-        if jm.nq == 1:
-            q_ref[jm.idx_q] = value
-        else:  # continuous: (cos, sin)
-            q_ref[jm.idx_q : jm.idx_q + 2] = (math.cos(value), math.sin(value))
+    q_ref = with_joint_values(model, pin.neutral(model), locked)
+    ids = [model.getJointId(name) for name in locked]
     # Pinocchio's reduction looks the locked joints' frames up by name, which fails when
     # a link has the joint's name (so100's "gripper"): rename such links for the
     # reduction, then back

@@ -26,12 +26,12 @@ import pinocchio as pin
 
 from ffplanner.errors import AssemblyError, SingularOutputError, StaticEquilibriumError, UnreachablePathError
 from ffplanner.model.closures import velocity_drift
+from ffplanner.model.urdf_model import with_joint_values
 from ffplanner.transcription.guess_nodes import (
     SINGULAR_FAILED,
     SINGULAR_SOLVED,
     guess_columns,
     node_rates,
-    seed_pose,
     solve_all_nodes,
     solve_ik,
     stacked,
@@ -235,7 +235,7 @@ def rigid_guess(nlp, seed: dict[str, float] | None = None, node_by_node: bool = 
     from ffplanner.transcription.nlp import check_counts
 
     N = nlp.N
-    q = seed_pose(system, seed)
+    q = with_joint_values(system.model, system.q_rest, seed or {})
     kin_cols = guess_columns(system)
     statics = static_coordinates(system)
     cols = np.array(sorted(set(kin_cols.tolist()) | set(statics.tolist())), dtype=int)

@@ -258,17 +258,3 @@ def node_rates(system, nlp, Q: np.ndarray, J: np.ndarray, cols) -> tuple[np.ndar
     rows[:, :ny] = nlp.ydd_des - np.array([system.frame_velocity_drift(Q[k], V[k]) for k in range(N)])
     QDD[:, cols] = np.einsum("kij,kj->ki", P, rows)
     return Q, V, QDD
-
-
-def seed_pose(system, seed: dict[str, float] | None) -> np.ndarray:
-    """The neutral configuration with the seed's joint values (revolute, prismatic and
-    continuous joints: ``[cos, sin]``)."""
-    model = system.model
-    q = system.q_rest.copy()
-    for name, val in (seed or {}).items():
-        jm = model.joints[model.getJointId(name)]
-        if jm.nq == 2 and jm.nv == 1:
-            q[jm.idx_q : jm.idx_q + 2] = [np.cos(val), np.sin(val)]
-        elif jm.nq == 1:
-            q[jm.idx_q] = val
-    return q

@@ -23,8 +23,8 @@ import numpy as np
 
 from ffplanner.model.output_kinematics import support_velocities
 from ffplanner.model.system import System
+from ffplanner.model.urdf_model import with_joint_values
 from ffplanner.problem.limits import Rest
-from ffplanner.transcription.guess_nodes import seed_pose
 
 
 @dataclass(frozen=True)
@@ -101,7 +101,7 @@ def output_branch(system, m: int, nu: int, ny: int, seed: dict[str, float] | Non
     support = support_velocities(system.model, system.outputs)
     act = np.isin(support, system.actuated_v)
     order = np.concatenate([support[act], support[~act]])
-    J = system.output_jacobian(seed_pose(system, seed))
+    J = system.output_jacobian(with_joint_values(system.model, system.q_rest, seed or {}))
     scale = max(float(np.linalg.norm(J, 2)), 1e-300)
     chosen: list[int] = []
     for j in order:
