@@ -17,6 +17,7 @@ each case with its figures:
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,11 +59,15 @@ def rest_rows(
     def requested(end: bool) -> np.ndarray:
         return passive if rest.at(end) == "passive" else np.arange(nv)
 
+    @functools.cache
+    def branch() -> np.ndarray | None:  # the same at both ends (read at the seed pose)
+        return output_branch(system, m, nu, ny, seed)
+
     def pinned(want: np.ndarray, yd: np.ndarray) -> np.ndarray:
-        if stabilized and nu >= ny and np.allclose(yd, 0.0):
-            branch = output_branch(system, m, nu, ny, seed)
-            return want if branch is None else np.setdiff1d(want, branch)
-        return want
+        if not (stabilized and nu >= ny and np.allclose(yd, 0.0)):
+            return want
+        b = branch()
+        return want if b is None else np.setdiff1d(want, b)
 
     want = requested(False)
     if m and rest.start and len(want) + m >= nv:
