@@ -243,13 +243,20 @@ class OutputKinematics:
             j = int(frame.parentJoint)
             if j not in joints:
                 joints.append(j)
-            support = np.zeros(self.nv, dtype=bool)
-            for sj in self.model.supports[j]:
-                if sj > 0:
-                    jm = self.model.joints[sj]
-                    support[jm.idx_v : jm.idx_v + jm.nv] = True
+            support = _support_mask(self.model, j)
             per_output.append((joints.index(j), frame.placement.translation.copy(), support, sl, rows))
         return joints, per_output
+
+
+def _support_mask(model: pin.Model, joint: int) -> np.ndarray:
+    """Which velocity coordinates move ``joint``'s frame: those of the joints from the
+    root to it, a boolean mask (nv,)."""
+    mask = np.zeros(model.nv, dtype=bool)
+    for j in model.supports[joint]:
+        if j > 0:
+            jm = model.joints[j]
+            mask[jm.idx_v : jm.idx_v + jm.nv] = True
+    return mask
 
 
 def support_velocities(model: pin.Model, outputs: list[Output]) -> np.ndarray:
@@ -257,13 +264,9 @@ def support_velocities(model: pin.Model, outputs: list[Output]) -> np.ndarray:
     they are measured in), in the tree's order: the only columns of the output Jacobian
     that can be nonzero. On a machine cut open at its loops, the actuators of the other
     branches are not among them."""
-    joints: list[int] = []
+    mask = np.zeros(model.nv, dtype=bool)
     for o in outputs:
         for fid in (o.frame_id, o.relative_id):
-            if fid < 0:
-                continue
-            for j in model.supports[int(model.frames[fid].parentJoint)]:
-                if j > 0 and j not in joints:
-                    joints.append(int(j))
-    joints.sort()
-    return np.array([model.joints[j].idx_v + i for j in joints for i in range(model.joints[j].nv)], dtype=int)
+            if fid >= 0:
+                mask |= _support_mask(model, int(model.frames[fid].parentJoint))
+    return np.flatnonzero(mask)
