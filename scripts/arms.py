@@ -93,11 +93,12 @@ def locked(arm: dict) -> dict[str, float]:
 
 def derive(arm: dict) -> dict:
     """Spring, reference orientation, orientation components and path from the seed."""
+    lock = locked(arm)  # reads the URDF for arm_joints: once per arm, kept in the result
     tmp = load_system(
         arm["robot"],
         {arm["elastic"]: {"stiffness": 1.0, "damping": 0.0}},
         {"tool": _tool(arm)},
-        locked=locked(arm),
+        locked=lock,
     )
     model = tmp.model
     data = model.createData()
@@ -161,6 +162,7 @@ def derive(arm: dict) -> dict:
         path=path,
         rest=float(q[model.joints[jid].idx_q]),
         conditioning=float(best[0]),
+        locked=lock,
     )
 
 
@@ -185,8 +187,8 @@ def write(
             },
         },
     }
-    if locked(arm):
-        system["locked"] = locked(arm)
+    if der["locked"]:
+        system["locked"] = der["locked"]
     nodes = max(60, int(round(40 * (pre + 1.0 + post))))
     task = {
         "name": f"{arm_name}_path",
