@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import shutil
+import sys
 from pathlib import Path
 
 import ffplanner
@@ -22,6 +24,31 @@ def serial_task(**overrides) -> ffplanner.Task:
     """The serial reference task on the paper's uniform grid (no refinement), with
     command-line style overrides (``nodes``, ``rho_inf``, ``formulation``, ``tol``)."""
     return given_grid_task(SERIAL_TASK).override(**overrides)
+
+
+def robot_task_with_rest(robot: str, folder: Path, rest: str | None) -> Path:
+    """A copy of robots/<robot> in ``folder`` whose task has its ``rest`` replaced by
+    ``rest`` (a YAML flow mapping, ``None``: no rest rows); the task file's path."""
+    dst = folder / robot
+    shutil.copytree(ROOT / "robots" / robot, dst)
+    text = "\n".join(ln for ln in (dst / "task.yaml").read_text().splitlines() if not ln.startswith("rest:"))
+    (dst / "task.yaml").write_text(text + (f"\nrest: {rest}\n" if rest else "\n"))
+    return dst / "task.yaml"
+
+
+def arm_task(
+    name: str, folder: Path, pre: float = 0.3, post: float = 0.3, rest: str | None = None, **changes
+) -> Path:
+    """The task scripts/arms.py writes for the arm ``name`` of its catalog (``changes``:
+    entries replaced, e.g. another ``elastic`` joint; ``pre``/``post`` [s] given: the
+    horizon advice the script derives for them)."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    try:
+        import arms
+    finally:
+        sys.path.remove(str(ROOT / "scripts"))
+    arm = dict(arms.ARMS[name], **changes)
+    return arms.write(name, arm, arms.derive(arm), folder, pre, post, rest)
 
 
 def midpoint_zigzag(u):

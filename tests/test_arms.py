@@ -4,13 +4,12 @@ and default plans of unseen arms with an elastic joint under gravity (docs/any-u
 from __future__ import annotations
 
 import logging
-import shutil
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
-from factories import assert_pd_bars, midpoint_zigzag
+from factories import assert_pd_bars, midpoint_zigzag, robot_task_with_rest
 
 import ffplanner
 from ffplanner.analysis.boundary import END_SHARE, MOVING, moving_end, moving_start
@@ -54,20 +53,11 @@ def test_an_output_on_a_link_that_shares_its_name_with_a_joint_is_the_link():
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _task_without_rest(robot: str, tmp_path: Path, rest: str | None) -> Path:
-    """A copy of robots/<robot> whose task has ``rest`` replaced (``None``: no rest rows)."""
-    dst = tmp_path / robot
-    shutil.copytree(ROOT / "robots" / robot, dst)
-    text = "\n".join(ln for ln in (dst / "task.yaml").read_text().splitlines() if not ln.startswith("rest:"))
-    (dst / "task.yaml").write_text(text + (f"\nrest: {rest}\n" if rest else "\n"))
-    return dst / "task.yaml"
-
-
 def test_rest_end_on_a_decaying_zero_dynamics_is_named(tmp_path, caplog):
     """rest.end on a zero dynamics without an unstable mode at the end (UR10's elbow:
     −4.3 ± 35.7j 1/s) draws a warning naming the cure; on a saddle (UR5's) it does not."""
     for robot, want in (("ur10_static", True), ("ur5_static", False)):
-        task = ffplanner.load_task(_task_without_rest(robot, tmp_path, "{start: all, end: passive}"))
+        task = ffplanner.load_task(robot_task_with_rest(robot, tmp_path, "{start: all, end: passive}"))
         nlp = build(task.problem, task.transcription)
         caplog.clear()
         with caplog.at_level(logging.WARNING, logger="ffplanner.analysis.zero_dynamics"):
@@ -83,7 +73,7 @@ def test_rest_end_on_a_decaying_zero_dynamics_is_named(tmp_path, caplog):
 def test_a_plan_that_leaves_a_resting_start_moving_is_noted(tmp_path):
     """Without rest rows the gravity-loaded UR5's plan starts moving (the free first
     state); the note names the joint and the rest row; with 'rest: {start: all}' no note."""
-    free = ffplanner.load_task(_task_without_rest("ur5_static", tmp_path, None)).override(tol=0)
+    free = ffplanner.load_task(robot_task_with_rest("ur5_static", tmp_path, None)).override(tol=0)
     r = ffplanner.plan(free)
     note = moving_start(r, free.problem.rest, free.problem.system.model.gravity.linear)
     assert note is not None and "rest: {start: all}" in note
@@ -108,7 +98,8 @@ def test_a_plan_that_ends_a_resting_path_moving_is_noted(tmp_path):
     the rest row; with a decaying end it would not. With 'rest: {end: passive}' it ends
     at rest and there is no note; the serial machine ends at a speed over MOVING but
     under END_SHARE of its motion's, the truncated post-actuation: no note either."""
-    free = ffplanner.load_task(_task_without_rest("double_pendulum_elastic", tmp_path, None)).override(tol=0)
+    free_file = robot_task_with_rest("double_pendulum_elastic", tmp_path, None)
+    free = ffplanner.load_task(free_file).override(tol=0)
     r = ffplanner.plan(free)
     speed = np.abs(r.v[:, free.problem.system.passive_v[0]])
     assert speed[-1] > 2 * speed[-3] > 0  # the plan does grow there
@@ -118,7 +109,7 @@ def test_a_plan_that_ends_a_resting_path_moving_is_noted(tmp_path):
     assert note is not None and "rest: {end: passive}" in note and "growing at" in note
     assert f"joint2 at {speed[-1]:.3g} rad/s" in note and f"unstable mode ({rate:.3g} 1/s)" in note
     assert _end_note(free, r, 0.0) is None  # a decaying end: the motion dies out, no note
-    rested_file = _task_without_rest("double_pendulum_elastic", tmp_path / "b", "{end: passive}")
+    rested_file = robot_task_with_rest("double_pendulum_elastic", tmp_path / "b", "{end: passive}")
     rested = ffplanner.load_task(rested_file)
     r2 = ffplanner.plan(rested.override(tol=0))
     assert np.abs(r2.v[-1, rested.problem.system.passive_v]).max() < 1e-9

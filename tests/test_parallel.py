@@ -6,7 +6,7 @@ independent model of this reading: J ≈ 1.7e-3. We test the order of magnitude.
 import numpy as np
 import pinocchio as pin
 import pytest
-from factories import ROOT, given_grid_task
+from factories import ROOT, given_grid_task, robot_task_with_rest
 
 import ffplanner
 from ffplanner.analysis.servo_ivp import integrate_servo
@@ -113,13 +113,8 @@ def test_closed_loops_start_at_rest_without_repeated_rows(tmp_path, robot, rest,
     rows, J_y v = 0 pins the ny joints that move the outputs (on the tree cut open at the
     loops: not the other legs' actuators), so the rest rows leave those out (before:
     four-bar max_iterations, 3-RPR line_search_failed). Now all converge, at rest."""
-    import shutil
-
-    folder = tmp_path / robot
-    shutil.copytree(ROOT / "robots" / robot, folder)
-    with (folder / "task.yaml").open("a", encoding="utf-8") as f:
-        f.write(f"\nrest: {{start: {rest}}}\n")
-    task = ffplanner.load_task(folder / "task.yaml").override(stabilized=stabilized)
+    task_file = robot_task_with_rest(robot, tmp_path, f"{{start: {rest}}}")
+    task = ffplanner.load_task(task_file).override(stabilized=stabilized)
     nlp = ffplanner.planner.build(task.problem, task.transcription)
     pinned = nlp.ny if stabilized else 0  # by J_y v = 0: on the output's own leg
     assert "start_clos" not in nlp.rows and len(nlp.rest_v[0]) == nlp.nv - pinned
@@ -160,13 +155,8 @@ def test_closed_loops_end_at_rest_with_rows_for_the_internal_motion(tmp_path, ro
     Rows for more stalled the SQP with the constraints met (3-RPR `end: passive`:
     line_search_failed, stationarity 80; four-bar `end: all`: line_search_failed). Now
     all converge, and the held outputs and closures stop every velocity with them."""
-    import shutil
-
-    folder = tmp_path / robot
-    shutil.copytree(ROOT / "robots" / robot, folder)
-    with (folder / "task.yaml").open("a", encoding="utf-8") as f:
-        f.write(f"\nrest: {rest}\n")
-    task = ffplanner.load_task(folder / "task.yaml").override(stabilized=stabilized)
+    task_file = robot_task_with_rest(robot, tmp_path, rest)
+    task = ffplanner.load_task(task_file).override(stabilized=stabilized)
     system = task.problem.system
     nlp = ffplanner.planner.build(task.problem, task.transcription)
     internal = [i for i in system.passive_v if system.K[i] > 0]  # 3-RPR: spring2; four-bar: none

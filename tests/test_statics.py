@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from factories import assert_pd_bars, midpoint_zigzag
+from factories import arm_task, assert_pd_bars, midpoint_zigzag
 
 import ffplanner
 from ffplanner.errors import SingularOutputError, UnreachablePathError
@@ -135,15 +135,7 @@ def test_a_rank_loss_at_every_pose_is_named_as_the_output_choice(tmp_path):
     help. The Panda at its ready pose (above) and Baxter with its elbow e1 held lose rank
     at their seeds only (Baxter: 1e-4 of the largest singular value 0.1 rad away, 1e-3
     at 0.5 rad): the seed advice stays."""
-    import sys
-
-    sys.path.insert(0, str(ROOT / "scripts"))
-    try:
-        import arms
-    finally:
-        sys.path.remove(str(ROOT / "scripts"))
-    arm = dict(arms.ARMS["romeo_shoulder"], elastic="LElbowYaw")
-    task = ffplanner.load_task(arms.write("romeo_elbow", arm, arms.derive(arm), tmp_path, 0.3, 0.3, None))
+    task = ffplanner.load_task(arm_task("romeo_shoulder", tmp_path, elastic="LElbowYaw"))
     with pytest.raises(SingularOutputError) as exc:
         _guess(task.override(tol=0))
     e = exc.value
