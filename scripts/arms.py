@@ -42,7 +42,7 @@ from ffplanner.analysis.replay import ReplayOptions, replay
 from ffplanner.analysis.zero_dynamics import check_horizon
 from ffplanner.model import robots
 from ffplanner.model.load import load_system
-from ffplanner.model.urdf_model import frame_id
+from ffplanner.model.urdf_model import frame_id, with_joint_values
 from ffplanner.planner import build
 from ffplanner.transcription.guess import rigid_guess
 
@@ -52,15 +52,9 @@ ARMS: dict[str, dict] = yaml.safe_load(CATALOG.read_text(encoding="utf-8"))
 
 
 def _pose(model: pin.Model, seed: dict[str, float]) -> np.ndarray:
-    q = pin.neutral(model)
-    for name, val in seed.items():
-        if model.existJointName(name):
-            j = model.joints[model.getJointId(name)]
-            if j.nq == 2:
-                q[j.idx_q : j.idx_q + 2] = [math.cos(val), math.sin(val)]
-            else:
-                q[j.idx_q] = val
-    return q
+    """The neutral pose with the seed's joints that the (locked) model still has."""
+    kept = {name: val for name, val in seed.items() if model.existJointName(name)}
+    return with_joint_values(model, pin.neutral(model), kept)
 
 
 def _tool(arm: dict) -> dict:
