@@ -424,12 +424,12 @@ def _optimized(
             or len(levels) >= acc.max_levels
         ):
             return result, est
-        h = np.diff(t)
         if any(_nowhere_finer(t, tf) for tf in failed):
             # the Panda with joint 6 elastic failed cold on the uniform 1009 nodes, and
             # warm on that very grid as a candidate (25 s)
             continue
         if level_callback is not None:
+            h = np.diff(t)
             level_callback(len(levels), len(t), bool(np.ptp(h) <= 1e-9 * h.mean()))
         # warm from a plan that meets the tolerance: a few iterations, or not worth it
         base = solver or SQPOptions()
