@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from factories import ROOT, assert_pd_bars, midpoint_zigzag
+from factories import ROOT, assert_pd_bars, midpoint_zigzag, robot_task_with_rest
 
 import ffplanner
 from ffplanner.analysis.replay import ReplayOptions, replay
@@ -93,3 +93,31 @@ def test_stabilized_rows_on_a_redundant_arm_at_rest_are_not_repeated():
     assert r.status is ffplanner.Status.CONVERGED, r.accuracy.reason if r.accuracy else r.status
     assert np.abs(r.v[0]).max() <= 1e-12 and np.abs(r.v[-1]).max() <= 1e-12
     assert max(r.accuracy.estimated_output_error.values()) <= task.accuracy.tolerance
+
+
+@pytest.mark.parametrize("robot", ["serial_cart", "kinova_elastic"])
+def test_end_at_rest_on_an_arm_without_self_motion_keeps_the_passive_rows(tmp_path, robot):
+    """`rest: {end: all}` where every actuator is servo-constrained (nu = ny, no closures):
+    with the outputs held over the post-actuation the actuated velocities at the last node
+    follow from the passive ones, and rows on them made the Jacobian nearly singular
+    (serial at N = 100: line_search_failed after 4 iterations, stationarity 1e6;
+    Kinova: after 10). The rows are the passive velocities', and the plan on the given
+    grid converges as with `end: passive`."""
+    task_file = robot_task_with_rest(robot, tmp_path, "{start: all, end: all}")
+    task = ffplanner.load_task(task_file).override(tol=0)
+    nlp = ffplanner.planner.build(task.problem, task.transcription)
+    passive = list(task.problem.system.passive_v)
+    assert list(nlp.rest_v[0]) == list(range(nlp.nv)) and list(nlp.rest_v[1]) == passive
+    r = ffplanner.plan(task)
+    assert r.status is ffplanner.Status.CONVERGED and r.iterations <= 6
+    assert np.abs(r.v[-1, passive]).max() <= 1e-12 and np.abs(r.v[0]).max() <= 1e-12
+
+
+def test_end_at_rest_on_a_redundant_arm_keeps_every_row():
+    """robots/panda_redundant (six actuators for three output components): the actuators'
+    self-motion is free of the held outputs, so every velocity keeps its row at the last
+    node (dropping three of them there let the arm end moving at 0.018 rad/s, 317 nodes
+    instead of 159)."""
+    task = ffplanner.load_task(ROOT / "robots" / "panda_redundant" / "task.yaml")
+    nlp = ffplanner.planner.build(task.problem, task.transcription)
+    assert [len(r) for r in nlp.rest_v] == [nlp.nv, nlp.nv]

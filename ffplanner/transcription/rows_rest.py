@@ -1,18 +1,28 @@
 """Which velocities the rest rows stop: ``rest: {start: …, end: …}`` less the rows that
-other blocks already imply.
+other rows already imply.
 
-A Jacobian with the same row twice has lost rank, and the SQP's multipliers and
-stationarity measure run away; docs/solver.md ("Rows that would repeat others") has
-each case with its figures:
+A Jacobian with the same row twice has lost rank, and then the SQP's multipliers and
+stationarity measure run away. docs/solver.md ("Rows that would repeat others") has the
+cases with their figures. One test covers them all: at each end, a rest row is kept
+only if it is independent of the velocity-level rows that hold at that node anyway. The
+test is a rank test at the guess's seed pose. The candidates are tried in one order:
+passive joints with a spring, then with a damper, then the other passive ones, then
+the actuated ones.
 
-- at the first node, on a closed-loop machine, the m rows ``B(q_1) v_1 = 0`` on the
-  velocities the rest rows leave free stop those too when there are at most m of them:
-  the rest rows then cover every velocity (and the NLP drops the start closure);
-- at an end where the path is at rest, stabilized servo rows ``J_y v = ẏ_d = 0`` pin ny
-  velocities of joints that move the outputs: the rest rows leave those out;
-- at the last node of a closed-loop machine the velocities follow from the nodes before,
-  and with the outputs held and the loops closed only ``nv − m − ny`` of them (the
-  internal motion) are left to stop: the rest rows cover that many passive joints.
+The rows that hold anyway:
+
+- **At the first node**, the rows the transcription writes on ``v_1`` alone:
+  - the velocity-level closure ``B(q_1) v_1 = 0`` of a consistent start;
+  - where the path starts at rest, the stabilized servo rows ``J_y v_1 = ẏ_d = 0``.
+
+  When the rest rows and ``B`` together stop every velocity, every velocity gets its
+  row and the NLP drops the start closure. Those rows hold already, so the closure
+  would repeat m of them.
+- **At the last node, where the path ends at rest**, the velocities follow from the
+  nodes before. With the outputs held and the loops closed, ``J_y v_N = 0`` and
+  ``B v_N = 0`` hold whether or not the transcription writes them. So at most
+  ``nv − m − ny`` velocities are left to stop. On an open chain with as many actuators
+  as output components, ``end: all`` therefore stops the passive joints only.
 """
 
 from __future__ import annotations
@@ -22,10 +32,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ffplanner.model.output_kinematics import support_velocities
 from ffplanner.model.system import System
 from ffplanner.model.urdf_model import with_joint_values
 from ffplanner.problem.limits import Rest
+
+#: a rest row whose component outside the span of the rows before it is smaller than
+#: this (relative, every row scaled to unit length) repeats them
+_DEPENDENT = 1e-6
 
 
 @dataclass(frozen=True)
@@ -49,10 +62,19 @@ def rest_rows(
     yd_end: np.ndarray,
     seed: dict[str, float] | None = None,
 ) -> RestRows:
-    """The rest rows of a transcription: ``system`` (minimal or absolute), its ``m``
-    closure rows, ``nu`` controls and ``ny`` output components, whether the servo rows
-    are stabilized, the desired output velocities at the first and last node, and the
-    guess's seed pose (joint: value [rad or m]; where the output Jacobian decides)."""
+    """The rest rows of a transcription.
+
+    Args:
+        system: the system, minimal or absolute.
+        rest: the task's rest setting.
+        m: the closure rows.
+        nu: the controls.
+        ny: the output components.
+        stabilized: whether the servo rows are stabilized.
+        yd_start, yd_end: the desired output velocities at the first and the last node.
+        seed: the guess's seed pose (joint: value [rad or m]). The rank tests are made
+            there.
+    """
     nv = system.nv
     passive = np.asarray(system.passive_v, dtype=int)
 
@@ -60,59 +82,92 @@ def rest_rows(
         return passive if rest.at(end) == "passive" else np.arange(nv)
 
     @functools.cache
-    def branch() -> np.ndarray | None:  # the same at both ends (read at the seed pose)
-        return output_branch(system, m, nu, ny, seed)
+    def rows() -> tuple[np.ndarray, np.ndarray]:  # J_y and B at the seed pose
+        q = seed_pose(system, seed)
+        B = system.closure(q)[1] if m else np.zeros((0, nv))
+        return np.atleast_2d(system.output_jacobian(q)), np.atleast_2d(B)
 
-    def pinned(want: np.ndarray, yd: np.ndarray) -> np.ndarray:
-        if not (stabilized and nu >= ny and np.allclose(yd, 0.0)):
-            return want
-        b = branch()
-        return want if b is None else np.setdiff1d(want, b)
+    start, end, all_at_start = np.zeros(0, dtype=int), np.zeros(0, dtype=int), False
+    if rest.start:
+        start = requested(False)
+        held: list[np.ndarray] = []
+        if m:
+            _, B = rows()
+            all_at_start = spans_all([B, np.eye(nv)[start]])
+            if all_at_start:
+                start = np.arange(nv)  # with B, the rest rows stop every velocity
+            else:
+                held.append(B)
+        else:
+            all_at_start = len(start) == nv
+        if stabilized and np.allclose(yd_start, 0.0):
+            held.append(rows()[0])
+        start = independent(order(system, start), held) if held else start
+    if rest.end:
+        end = requested(True)
+        if np.allclose(yd_end, 0.0):
+            Jy, B = rows()
+            # the held outputs stop the actuated velocities only where the actuators have
+            # no motion of their own left (a redundant arm's self-motion keeps its rows)
+            implied = stabilized or spans_all([Jy, B, np.eye(nv)[passive]])
+            end = independent(order(system, end), [Jy, B] if implied else [B])
+    return RestRows(np.sort(start), np.sort(end), all_at_start)
 
-    want = requested(False)
-    if m and rest.start and len(want) + m >= nv:
-        want = np.arange(nv)  # the closure rows stop the velocities the rest rows leave
-    end = requested(True)
-    if m and isinstance(system, System) and np.allclose(yd_end, 0.0):
-        end = internal_motion(system, end, m, ny)
-    return RestRows(pinned(want, yd_start), pinned(end, yd_end), bool(rest.start) and len(want) == nv)
+
+def seed_pose(system, seed: dict[str, float] | None) -> np.ndarray:
+    """The configuration the guess starts from: the springs' rest pose with the seed's
+    joint values (absolute coordinates: that pose of the minimal tree, mapped)."""
+    if isinstance(system, System):
+        return with_joint_values(system.model, system.q_rest, seed or {})
+    minimal = system.minimal
+    return system.from_minimal(with_joint_values(minimal.model, minimal.q_rest, seed or {}))
 
 
-def internal_motion(system: System, want: np.ndarray, m: int, ny: int) -> np.ndarray:
-    """``nv − m − ny`` of the velocities ``want`` (the passive joints with a spring first,
-    then with a damper, then the other passive ones, then the actuated): what is left
-    to stop at the last node of a closed-loop machine with its outputs held (the 3-RPR:
-    its elastic joint; the four-bar, a fully actuated loop: none)."""
-    n_z = max(system.nv - m - ny, 0)
-    K, D = system.K, system.D
-    passive = set(int(i) for i in system.passive_v)
-    order = sorted(want, key=lambda i: (int(i) not in passive, K[i] <= 0, D[i] <= 0, i))
-    return np.sort(np.asarray(order[:n_z], dtype=int))
+def order(system, want: np.ndarray) -> list[np.ndarray]:
+    """``want`` in the groups rest rows are kept from: passive joints with a spring,
+    with a damper, the other passive ones, the actuated ones (empty groups left out)."""
+    K, D = np.asarray(system.K), np.asarray(system.D)
+    passive = np.isin(want, system.passive_v)
+    keys = [passive & (K[want] > 0), passive & (K[want] <= 0) & (D[want] > 0)]
+    keys += [passive & (K[want] <= 0) & (D[want] <= 0), ~passive]
+    return [np.asarray(want[k], dtype=int) for k in keys if k.any()]
 
 
-def output_branch(system, m: int, nu: int, ny: int, seed: dict[str, float] | None) -> np.ndarray | None:
-    """ny velocities on which the stabilized rows ``J_y v = 0`` are invertible: the
-    actuated ones with as many actuators as output components and no loop closures (the
-    guess checks them); else, among the joints that move the outputs (on a machine cut
-    open at its loops the other branches' actuators do not), actuated first, the first
-    that raise the rank of ``J_y`` at the seed pose (a redundant arm: three of the
-    Panda's six actuated joints for the hand's position). ``None`` in absolute
-    coordinates (no tree to read them from) or where the seed pose leaves ``J_y`` short
-    of rank ny (the rows then stay)."""
-    if not m and nu == ny:
-        return np.asarray(system.actuated_v, dtype=int)
-    if not isinstance(system, System):
-        return None
-    support = support_velocities(system.model, system.outputs)
-    act = np.isin(support, system.actuated_v)
-    order = np.concatenate([support[act], support[~act]])
-    J = system.output_jacobian(with_joint_values(system.model, system.q_rest, seed or {}))
-    scale = max(float(np.linalg.norm(J, 2)), 1e-300)
-    chosen: list[int] = []
-    for j in order:
-        trial = chosen + [int(j)]
-        if np.linalg.matrix_rank(J[:, trial], tol=1e-6 * scale) == len(trial):
-            chosen = trial
-        if len(chosen) == ny:
-            return np.asarray(chosen, dtype=int)
-    return None
+def independent(groups: list[np.ndarray], held: list[np.ndarray]) -> np.ndarray:
+    """The velocities of ``groups``, a group at a time, whose unit rows are independent
+    of the rows ``held`` (each ``(k, nv)``) and of the unit rows kept before them.
+    Within a group the row with the largest part outside the rows so far comes first
+    (a pivoted Gram–Schmidt), so the rows ``held`` are left the velocities they fix
+    best (on a redundant arm, the joints that move the hand most)."""
+    basis = _orthonormal_rows(np.vstack(held))
+    kept: list[int] = []
+    for group in groups:
+        rest = [int(i) for i in group]
+        while rest:
+            E = np.zeros((len(rest), basis.shape[1]))
+            E[np.arange(len(rest)), rest] = 1.0
+            R = E - (E @ basis.T) @ basis
+            norms = np.linalg.norm(R, axis=1)
+            best = int(np.argmax(norms))
+            if norms[best] <= _DEPENDENT:
+                break  # the group's other rows repeat those so far
+            kept.append(rest.pop(best))
+            basis = np.vstack([basis, R[best] / norms[best]])
+    return np.asarray(kept, dtype=int)
+
+
+def spans_all(held: list[np.ndarray]) -> bool:
+    """Whether the rows ``held`` (each ``(k, nv)``) together fix every velocity."""
+    M = np.vstack(held)
+    return len(_orthonormal_rows(M)) == M.shape[1]
+
+
+def _orthonormal_rows(M: np.ndarray) -> np.ndarray:
+    """An orthonormal basis of the row space of ``M``, each row of ``M`` scaled to unit
+    length first (a row in m and one in rad weigh the same)."""
+    norms = np.linalg.norm(M, axis=1)
+    M = M[norms > 0] / norms[norms > 0, None]
+    if not len(M):
+        return np.zeros((0, M.shape[1]))
+    _, s, vt = np.linalg.svd(M, full_matrices=False)
+    return vt[s > _DEPENDENT * s[0]]
