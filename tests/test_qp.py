@@ -88,6 +88,29 @@ def test_a_qp_with_the_last_matrices_reuses_their_factorization(serial_qp):
     assert np.abs(third.d - again.d).max() > 1e-6 * np.abs(fresh.d).max()  # A3 is not A
 
 
+@pytest.mark.parametrize("banded", [True, False])
+def test_the_kkt_lu_reuses_the_factorization_of_the_last_matrices(serial_qp, banded):
+    """The KKT LU path likewise (the problems whose basis does not hold: on a Panda with a
+    fast unstable zero-dynamics mode, N = 1009, 5 of 18 factorizations in six
+    iterations were of the matrices just factorized); another H or A factorizes anew."""
+    nlp, H, g, A, b = serial_qp
+    qp = KKTQP(nlp.var_node, nlp.row_node, banded=banded)
+    first = qp.solve(H, g, A, b)
+    rng = np.random.default_rng(5)
+    g2, b2 = rng.standard_normal(len(g)), 1e-3 * rng.standard_normal(len(b))
+    again = qp.solve(H.copy(), g2, A.copy(), b2)
+    assert first.iterations == 1 and again.iterations == 0  # the factorizations made
+    d_ref, y_ref = _dense_reference(H, g2, A, b2)
+    assert np.abs(again.d - d_ref).max() <= 1e-6 * np.abs(d_ref).max()
+    assert np.abs(again.y - y_ref).max() <= 1e-6 * np.abs(y_ref).max()
+    H3 = H.copy()
+    H3.data = H3.data * (1.0 + 1e-3 * rng.standard_normal(H3.nnz))
+    third = qp.solve(H3, g2, A, b2)
+    assert third.iterations == 1
+    d3, _ = _dense_reference(H3, g2, A, b2)
+    assert np.abs(third.d - d3).max() <= 1e-6 * np.abs(d3).max()
+
+
 def test_basis_qp_falls_back_when_its_basis_goes_singular():
     rng = np.random.default_rng(3)
     n, m = 12, 9

@@ -48,6 +48,9 @@ BASIS_BAND_MAX = 48
 #: fill stays inside the band too but needs no band storage
 BAND_BYTES = 256 * 2**20
 
+#: the primal regularizations ``δ`` a singular KKT matrix is retried with, in turn
+_DELTAS = (0.0, 1e-10, 1e-8, 1e-6)
+
 #: half-bands from which LAPACK's band LU runs blocked, on BLAS-3 kernels that OpenBLAS
 #: threads (NB = 32 in the reference LAPACK that OpenBLAS builds)
 _BLOCKED = 32
@@ -208,6 +211,7 @@ class KKTQP:
         self.refine_tol = 1e-14
         self._sig: tuple | None = None
         self._solve_p = None
+        self._data: np.ndarray | None = None  # the matrix values _solve_p factorizes
 
     # ------------------------------------------------------------ structure
     def _structure(self, H: sp.csc_matrix, A: sp.csc_matrix) -> None:
@@ -234,6 +238,7 @@ class KKTQP:
         else:
             self.rows_p, self.cols_p = rows, cols
         self._sig = (H.indptr.copy(), H.indices.copy(), A.indptr.copy(), A.indices.copy())
+        self._solve_p = self._data = None  # a factorization in the old pattern's storage
         _log.debug(
             "KKT %d x %d: band kl=%d ku=%d, %s",
             size,
@@ -282,16 +287,21 @@ class KKTQP:
         # is retried with a small primal regularization δ I, as interior-point codes do
         attempts = 0
         solve_p = None
-        for delta in (0.0, 1e-10, 1e-8, 1e-6):
+        if self._solve_p is not None and self._data is not None and np.array_equal(data, self._data):
+            # the matrices of the last solve with another right-hand side (a second-order
+            # correction, a strategy trial with the same model): its factorization holds
+            solve_p = self._solve_p
+        for delta in _DELTAS if solve_p is None else ():
             attempts += 1
             solve_p = self._factor_band(data, delta) if self.use_band else self._factor_splu(data, delta)
             if solve_p is not None:
                 break
         if solve_p is None:
+            self._solve_p = self._data = None
             return QPSolution(
                 np.zeros(self.n), np.zeros(self.m), np.zeros(0), "failed", attempts, time.perf_counter() - t0
             )
-        self._solve_p = solve_p
+        self._solve_p, self._data = solve_p, data
         sol = np.empty_like(rhs)
         sol[p] = solve_p(rhs[p])
         # one step of iterative refinement when the residual (by sparse products) asks
@@ -323,12 +333,13 @@ class KKTQP:
 
     def _factor_band(self, data: np.ndarray, delta: float = 0.0):
         ab = self.ab
+        kl = self.kl
         ab.fill(0.0)
         flat = ab.ravel(order="F")  # a view: ab is Fortran-contiguous
         flat[self.pos] = data
         if delta:
             flat[self.inv[: self.n] * self.ldab + (self.kl + self.ku)] += delta
-        kl, ku = self.kl, self.ku
+        ku = self.ku
         with band_threads(kl, ku):
             lub, piv, info = sla.lapack.dgbtrf(ab, kl, ku, overwrite_ab=True)
         if info != 0:
