@@ -138,6 +138,52 @@ def test_basis_qp_falls_back_when_its_basis_goes_singular():
     assert qp.basis_solves == 2 and np.allclose(s.d, d_ref, atol=1e-10)
 
 
+def test_a_wide_band_gets_the_basis_once(monkeypatch):
+    """Over ``BASIS_BAND_WIDE`` a basis that fails its check is not picked again (each
+    pick there costs a wide KKT LU: the flexible hub's QPs at N = 400 took 3.0 s with
+    three failed picks, 1.7 s with one, 1.2 s with none); below it, it is (the test
+    above)."""
+    import ffplanner.solvers.qp_basis as qb
+
+    monkeypatch.setattr(qb, "BASIS_BAND_WIDE", 1)  # this small QP counts as wide
+    rng = np.random.default_rng(3)
+    n, m = 12, 9
+    var_node, row_node = np.repeat(np.arange(4), 3), np.repeat(np.arange(3), 3)
+    A = sp.csc_matrix(sp.random(m, n, density=0.6, random_state=4, format="csc") + sp.eye(m, n, format="csc"))
+    A.sum_duplicates()
+    H = sp.csc_matrix(np.diag(rng.uniform(1.0, 2.0, n)))
+    g, b = rng.standard_normal(n), rng.standard_normal(m)
+    qp = BasisQP(var_node, row_node, cache=None)
+    qp.solve(H, g, A, b)
+    assert qp.basis_solves == 1
+    A2 = A.copy()
+    j = np.setdiff1d(np.arange(n), qp.free)[0]
+    A2.data[A2.indptr[j] : A2.indptr[j + 1]] = 0.0  # A_B singular, A full rank
+    d_ref, _ = _dense_reference(H, g, A2, b)
+    for _ in range(2):
+        s = qp.solve(H, g, A2, b)
+        assert s.status == "solved" and np.allclose(s.d, d_ref, atol=1e-10)
+    assert not qp.usable and (qp.kkt_solves, qp.basis_solves) == (2, 1)
+
+
+def test_the_basis_qp_holds_on_a_wide_band(tmp_path):
+    """The flexible link with 16 segments (17 DOF; half-bands of A over 48, r = 34):
+    the basis QP solves it, as the KKT LU does, in half the time (docs/qp-basis.md)."""
+    from ffplanner.model.flexible import write_flexible_link
+
+    task = ffplanner.load_task(write_flexible_link(tmp_path, 16, nodes=30)).override(tol=0)
+    nlp = build(task.problem, task.transcription)
+    x = rigid_guess(nlp, task.problem.seed)
+    g = nlp.objective_gradient(x)
+    c, A = nlp.constraints_and_jacobian(x)
+    H = sp.csc_matrix(nlp.lagrangian_hessian(x, np.zeros(nlp.n_eq)))
+    qp = BasisQP(nlp.var_node, nlp.row_node, cache=None)
+    s = qp.solve(H, g, A, -c)
+    ref = KKTQP(nlp.var_node, nlp.row_node).solve(H, g, A, -c)
+    assert qp._wide and qp.basis_solves == 1 and qp.kkt_solves == 0
+    assert np.abs(s.d - ref.d).max() <= 1e-6 * np.abs(ref.d).max()
+
+
 def test_many_free_directions_stay_with_the_kkt_lu(serial_qp):
     nlp, H, g, A, b = serial_qp
     qp = BasisQP(nlp.var_node, nlp.row_node, max_free=4)

@@ -39,9 +39,12 @@ BACKENDS = ("auto", "proxsuite", "kkt", "basis", "nullspace")
 
 _log = logging.getLogger(__name__)
 
-#: widest half-band (``max(kl, ku)``) of ``A`` for the basis QP: wider (many DOF per
-#: node) the ``r + 1`` band solves cost more than the KKT band LU
-BASIS_BAND_MAX = 48
+#: half-band (``max(kl, ku)``) of ``A`` above which the basis QP gets one try: a basis
+#: that fails its residual check there is not picked again, since each pick costs a KKT
+#: LU of that width too (the flexible hub: three failed picks per level made its QPs
+#: 2.5 times slower). Where it holds it halves the QP against the KKT band LU
+#: (docs/qp-basis.md)
+BASIS_BAND_WIDE = 48
 
 #: the largest LAPACK band storage ``(2 kl + ku + 1) × size`` [bytes] factorized by
 #: ``gbtrf``; larger matrices (many DOF per node at long horizons) go to SuperLU, whose

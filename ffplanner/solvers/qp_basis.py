@@ -22,9 +22,11 @@ global: a QP is solved by the KKT LU (:class:`ffplanner.solvers.qp.KKTQP`), whos
 also projects ``r + 2`` random vectors onto ``null(A)``; a column-pivoted QR of that
 basis picks the ``r`` unknowns along which the null space is best resolved.
 Every solve checks its residuals and falls back to the KKT LU (and picks the free
-unknowns again) when they are not at rounding level. Problems with many DOF per node
-(a half-band of ``A`` over :data:`~ffplanner.solvers.qp.BASIS_BAND_MAX`) or many free
-directions stay with the KKT LU throughout.
+unknowns again) when they are not at rounding level. Problems whose band storage
+exceeds :data:`~ffplanner.solvers.qp.BAND_BYTES`, or with many free directions, stay
+with the KKT LU throughout; on wide bands (many DOF per node, a half-band over
+:data:`~ffplanner.solvers.qp.BASIS_BAND_WIDE`) a basis that fails once is not picked
+again.
 
 The first pick is cheap: a band LU with partial pivoting of ``Aᵀ`` (unknowns in node
 order) takes as basic the unknowns it pivots on. On the serial case it frees the same
@@ -46,7 +48,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 from ffplanner.solvers.basis_cache import BASIS_CACHE, Basis, BasisCache
-from ffplanner.solvers.qp import BASIS_BAND_MAX, KKTQP, QPSolution, band_threads, canonical_csc
+from ffplanner.solvers.qp import BASIS_BAND_WIDE, KKTQP, QPSolution, band_fits, band_threads, canonical_csc
 from ffplanner.solvers.qp_reduced import inertia_shift, pivot_rows, solve_reduced
 
 _log = logging.getLogger(__name__)
@@ -93,7 +95,7 @@ class BasisQP:
         self,
         var_node: np.ndarray,
         row_node: np.ndarray,
-        max_free: int = 64,
+        max_free: int = 128,
         residual_tol: float = 1e-10,
         seed: int = 0,
         cache: BasisCache | None = BASIS_CACHE,
@@ -120,6 +122,7 @@ class BasisQP:
         self.basis_solves = 0
         self.cached_pick = False
         self._bad_picks = 0
+        self._wide = False  # a half-band over BASIS_BAND_WIDE: one pick only
         self._lu_tried = False
 
     @property
@@ -185,7 +188,7 @@ class BasisQP:
                 self.cache.discard(self._key)
         sol = self.kkt.solve(H, g, A, b)
         self.kkt_solves += 1
-        if self.usable and self._bad_picks >= 3:
+        if self.usable and self._bad_picks >= (1 if self._wide else 3):
             # no basis holds: this pattern stays with the KKT LU (in later solves too)
             self.usable = False
             if self.cache is not None and self._key is not None:
@@ -211,10 +214,9 @@ class BasisQP:
         tj = self._row_pos[A.indices]
         kl = int(max((ti - tj).max(initial=0), 0))
         ku = int(max((tj - ti).max(initial=0), 0))
-        if max(kl, ku) > BASIS_BAND_MAX:
-            # many DOF per node: r grows with the DOF, and r + 1 solves with a wide A_B
-            # cost more than the KKT band LU (measured on the flexible link, n = 16)
-            _log.debug("Aᵀ band kl=%d ku=%d: the KKT LU solves these QPs", kl, ku)
+        self._wide = max(kl, ku) > BASIS_BAND_WIDE
+        if not band_fits(kl, ku, m):
+            _log.debug("Aᵀ band kl=%d ku=%d too large: the KKT LU solves these QPs", kl, ku)
             self.usable = False
             return None
         if self.r == 0:
@@ -266,8 +268,9 @@ class BasisQP:
         diff = i[in_b] - j[in_b]
         kl = int(max(diff.max(initial=0), 0))
         ku = int(max(-diff.min(initial=0), 0))
-        if max(kl, ku) > BASIS_BAND_MAX:
-            _log.debug("basis band kl=%d ku=%d: the KKT LU solves these QPs", kl, ku)
+        self._wide = self._wide or max(kl, ku) > BASIS_BAND_WIDE
+        if not band_fits(kl, ku, m):
+            _log.debug("basis band kl=%d ku=%d too large: the KKT LU solves these QPs", kl, ku)
             self.usable = False
             return
         # LAPACK's band LU with partial pivoting costs ~ m kl (kl + ku): factor A_Bᵀ when
