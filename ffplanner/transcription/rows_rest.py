@@ -55,8 +55,6 @@ def rest_rows(
     system,
     rest: Rest,
     m: int,
-    nu: int,
-    ny: int,
     stabilized: bool,
     yd_start: np.ndarray,
     yd_end: np.ndarray,
@@ -68,8 +66,6 @@ def rest_rows(
         system: the system, minimal or absolute.
         rest: the task's rest setting.
         m: the closure rows.
-        nu: the controls.
-        ny: the output components.
         stabilized: whether the servo rows are stabilized.
         yd_start, yd_end: the desired output velocities at the first and the last node.
         seed: the guess's seed pose (joint: value [rad or m]). The rank tests are made
