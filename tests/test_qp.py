@@ -24,16 +24,54 @@ def _dense_reference(H, g, A, b):
     return sol[:n], sol[n:]
 
 
-@pytest.fixture(scope="module")
-def serial_qp():
-    """The first SQP subproblem of the serial task at N = 40 (from the rigid guess)."""
-    task = serial_task(nodes=40)
+def _first_qp(task):
+    """The first SQP subproblem of ``task`` (from the rigid guess): nlp, H, g, A, b."""
     nlp = build(task.problem, task.transcription)
     x = rigid_guess(nlp, task.problem.seed)
     g = nlp.objective_gradient(x)
     c, A = nlp.constraints_and_jacobian(x)
     H = nlp.lagrangian_hessian(x, np.zeros(nlp.n_eq))
     return nlp, sp.csc_matrix(H), g, sp.csc_matrix(A), -c
+
+
+@pytest.fixture(scope="module")
+def serial_qp():
+    """The first SQP subproblem of the serial task at N = 40."""
+    return _first_qp(serial_task(nodes=40))
+
+
+def _small_qp():
+    """A random 12-unknown, 9-row QP on 4 nodes: var_node, row_node, H, g, A, b."""
+    rng = np.random.default_rng(3)
+    n, m = 12, 9
+    A = sp.csc_matrix(sp.random(m, n, density=0.6, random_state=4, format="csc") + sp.eye(m, n, format="csc"))
+    A.sum_duplicates()
+    H = sp.csc_matrix(np.diag(rng.uniform(1.0, 2.0, n)))
+    g, b = rng.standard_normal(n), rng.standard_normal(m)
+    return np.repeat(np.arange(4), 3), np.repeat(np.arange(3), 3), H, g, A, b
+
+
+def _with_a_basic_column_zeroed(A, free):
+    """``A`` with its first basic column zeroed: the same pattern, ``A_B`` singular, ``A``
+    still of full rank; and that column."""
+    A2 = A.copy()
+    j = int(np.setdiff1d(np.arange(A.shape[1]), free)[0])
+    A2.data[A2.indptr[j] : A2.indptr[j + 1]] = 0.0
+    return A2, j
+
+
+def _assert_dense(sol, H, g, A, b, rel=1e-6):
+    """``sol`` is the dense solution of the QP, to ``rel`` of its largest entries."""
+    d_ref, y_ref = _dense_reference(H, g, A, b)
+    assert sol.status == "solved"
+    assert np.abs(sol.d - d_ref).max() <= rel * np.abs(d_ref).max()
+    assert np.abs(sol.y - y_ref).max() <= rel * np.abs(y_ref).max()
+
+
+def _other_rhs(g, b, seed):
+    """Another right-hand side of the QP's size (a second-order correction's)."""
+    rng = np.random.default_rng(seed)
+    return rng.standard_normal(len(g)), 1e-3 * rng.standard_normal(len(b)), rng
 
 
 def _kkt_residual(H, g, A, b, d, y):
@@ -72,13 +110,10 @@ def test_a_qp_with_the_last_matrices_reuses_their_factorization(serial_qp):
     factors = []
     original = qp._factor
     qp._factor = lambda values: factors.append(1) or original(values)
-    rng = np.random.default_rng(3)
-    g2, b2 = rng.standard_normal(len(g)), 1e-3 * rng.standard_normal(len(b))
+    g2, b2, rng = _other_rhs(g, b, 3)
     again = qp.solve(H, g2, A.copy(), b2)
-    assert factors == [] and again.status == "solved"
-    d_ref, y_ref = _dense_reference(H, g2, A, b2)
-    assert np.abs(again.d - d_ref).max() <= 1e-6 * np.abs(d_ref).max()
-    assert np.abs(again.y - y_ref).max() <= 1e-6 * np.abs(y_ref).max()
+    assert factors == []
+    _assert_dense(again, H, g2, A, b2)
     A3 = A.copy()
     A3.data = A3.data * (1.0 + 1e-6 * rng.standard_normal(A3.nnz))
     third = qp.solve(H, g2, A3, b2)
@@ -96,39 +131,23 @@ def test_the_kkt_lu_reuses_the_factorization_of_the_last_matrices(serial_qp, ban
     nlp, H, g, A, b = serial_qp
     qp = KKTQP(nlp.var_node, nlp.row_node, banded=banded)
     first = qp.solve(H, g, A, b)
-    rng = np.random.default_rng(5)
-    g2, b2 = rng.standard_normal(len(g)), 1e-3 * rng.standard_normal(len(b))
+    g2, b2, rng = _other_rhs(g, b, 5)
     again = qp.solve(H.copy(), g2, A.copy(), b2)
     assert first.iterations == 1 and again.iterations == 0  # the factorizations made
-    d_ref, y_ref = _dense_reference(H, g2, A, b2)
-    assert np.abs(again.d - d_ref).max() <= 1e-6 * np.abs(d_ref).max()
-    assert np.abs(again.y - y_ref).max() <= 1e-6 * np.abs(y_ref).max()
+    _assert_dense(again, H, g2, A, b2)
     H3 = H.copy()
     H3.data = H3.data * (1.0 + 1e-3 * rng.standard_normal(H3.nnz))
     third = qp.solve(H3, g2, A, b2)
     assert third.iterations == 1
-    d3, _ = _dense_reference(H3, g2, A, b2)
-    assert np.abs(third.d - d3).max() <= 1e-6 * np.abs(d3).max()
+    _assert_dense(third, H3, g2, A, b2)
 
 
 def test_basis_qp_falls_back_when_its_basis_goes_singular():
-    rng = np.random.default_rng(3)
-    n, m = 12, 9
-    var_node = np.repeat(np.arange(4), 3)
-    row_node = np.repeat(np.arange(3), 3)
-    A = sp.random(m, n, density=0.6, random_state=4, format="csc") + sp.eye(m, n, format="csc")
-    A = sp.csc_matrix(A)
-    A.sum_duplicates()
-    H = sp.csc_matrix(np.diag(rng.uniform(1.0, 2.0, n)))
-    g, b = rng.standard_normal(n), rng.standard_normal(m)
+    var_node, row_node, H, g, A, b = _small_qp()
     qp = BasisQP(var_node, row_node)
     qp.solve(H, g, A, b)
     assert qp.basis_solves == 1
-    basic = np.setdiff1d(np.arange(n), qp.free)
-    # same pattern, but a basic column becomes zero: A_B is singular, A is still full rank
-    A2 = A.copy()
-    j = basic[0]
-    A2.data[A2.indptr[j] : A2.indptr[j + 1]] = 0.0
+    A2, j = _with_a_basic_column_zeroed(A, qp.free)
     d_ref, y_ref = _dense_reference(H, g, A2, b)
     s = qp.solve(H, g, A2, b)
     assert s.status == "solved" and qp.kkt_solves == 1 and qp.basis_solves == 1
@@ -146,19 +165,11 @@ def test_a_wide_band_gets_the_basis_once(monkeypatch):
     import ffplanner.solvers.qp_basis as qb
 
     monkeypatch.setattr(qb, "BASIS_BAND_WIDE", 1)  # this small QP counts as wide
-    rng = np.random.default_rng(3)
-    n, m = 12, 9
-    var_node, row_node = np.repeat(np.arange(4), 3), np.repeat(np.arange(3), 3)
-    A = sp.csc_matrix(sp.random(m, n, density=0.6, random_state=4, format="csc") + sp.eye(m, n, format="csc"))
-    A.sum_duplicates()
-    H = sp.csc_matrix(np.diag(rng.uniform(1.0, 2.0, n)))
-    g, b = rng.standard_normal(n), rng.standard_normal(m)
+    var_node, row_node, H, g, A, b = _small_qp()
     qp = BasisQP(var_node, row_node, cache=None)
     qp.solve(H, g, A, b)
     assert qp.basis_solves == 1
-    A2 = A.copy()
-    j = np.setdiff1d(np.arange(n), qp.free)[0]
-    A2.data[A2.indptr[j] : A2.indptr[j + 1]] = 0.0  # A_B singular, A full rank
+    A2, _ = _with_a_basic_column_zeroed(A, qp.free)
     d_ref, _ = _dense_reference(H, g, A2, b)
     for _ in range(2):
         s = qp.solve(H, g, A2, b)
@@ -172,14 +183,10 @@ def test_the_basis_qp_holds_on_a_wide_band(tmp_path):
     from ffplanner.model.flexible import write_flexible_link
 
     task = ffplanner.load_task(write_flexible_link(tmp_path, 16, nodes=30)).override(tol=0)
-    nlp = build(task.problem, task.transcription)
-    x = rigid_guess(nlp, task.problem.seed)
-    g = nlp.objective_gradient(x)
-    c, A = nlp.constraints_and_jacobian(x)
-    H = sp.csc_matrix(nlp.lagrangian_hessian(x, np.zeros(nlp.n_eq)))
+    nlp, H, g, A, b = _first_qp(task)
     qp = BasisQP(nlp.var_node, nlp.row_node, cache=None)
-    s = qp.solve(H, g, A, -c)
-    ref = KKTQP(nlp.var_node, nlp.row_node).solve(H, g, A, -c)
+    s = qp.solve(H, g, A, b)
+    ref = KKTQP(nlp.var_node, nlp.row_node).solve(H, g, A, b)
     assert qp._wide and qp.basis_solves == 1 and qp.kkt_solves == 0
     assert np.abs(s.d - ref.d).max() <= 1e-6 * np.abs(ref.d).max()
 
