@@ -67,6 +67,9 @@ def test_rest_end_on_a_decaying_zero_dynamics_is_named(tmp_path, caplog):
         assert bool(hit) == want, hit
         if want:
             assert "drop 'end' from 'rest'" in hit[0]
+            # the slowest mode's decay over the horizon, which sets the rows' conditioning
+            decay = np.exp(np.min(adv.end.stable.real) * nlp.horizon.duration)
+            assert f"to ~{decay:.2g} of itself" in hit[0]
 
 
 @pytest.mark.slow  # over a second: not in the edit loop's fast subset

@@ -327,14 +327,21 @@ def check_horizon(
     if rest is not None and rest.end and decaying:
         # with the outputs held the internal motion is autonomous and decays: the end rows
         # can be met only through the start's transient, decayed over the whole horizon
+        # how far the slowest mode decays over the horizon: the conditioning of the rows
+        # grows like its inverse (UR10 static: 2.2e-5, converges; Panda elastic with
+        # `end: passive` 7.9e-9 and Z1 6.7e-22: every level stops)
+        sigma = float(np.min(-adv.end.stable.real))
         _log.warning(
             "rest.end asks the %s velocities to vanish at the last node, but the zero "
             "dynamics at the end has no unstable mode (eigenvalues %s 1/s): only the "
-            "start's decayed transient can meet it, the rows are nearly singular and the "
-            "SQP may fail; drop 'end' from 'rest' (with post-actuation of %.3g s the "
-            "passive motion decays by itself to ~%.1f %%)",
+            "start's transient can meet it, decayed over the %.3g s horizon to ~%.2g of "
+            "itself, so the rows are nearly singular and the SQP may fail; drop 'end' from "
+            "'rest' (with post-actuation of %.3g s the passive motion decays by itself to "
+            "~%.1f %%)",
             rest.at(True),
             np.array2string(adv.end.eigenvalues, precision=3),
+            hz.duration,
+            math.exp(-sigma * hz.duration),
             hz.post,
             100 * math.exp(-hz.post / (adv.post / n_time_constants)) if adv.post > 0 else 0.0,
         )
