@@ -307,6 +307,7 @@ class BasisQP:
 
     def _use(self, A: sp.csc_matrix, basis: Basis) -> None:
         self.basis = basis
+        self._wide = self._wide or max(basis.kl, basis.ku) > BASIS_BAND_WIDE  # (a cached one too)
         self._ab = np.zeros((basis.ldab, self.m), order="F")
         self._sig = (A.indptr.copy(), A.indices.copy())
 
