@@ -441,3 +441,63 @@ double_pendulum:
   - line
   - [1.0]
   - 0.05
+# other joints elastic on the arms above (docs/any-urdf.md, "Other joints elastic")
+ur10_shoulder_z:
+  robot: ur10
+  elastic: shoulder_lift_joint
+  frame: tool0
+  seed:
+    shoulder_lift_joint: -1.3
+    elbow_joint: 1.6
+    wrist_1_joint: -1.25
+    wrist_2_joint: -1.5708
+  path:
+  - line
+  - [0.0, 0.0, 1.0]
+  - 0.15
+panda_wrist6:
+  robot: panda
+  elastic: panda_joint6
+  locked:
+    panda_finger_joint1: 0.02
+    panda_finger_joint2: 0.02
+  frame: panda_hand_tcp
+  seed:
+    panda_joint2: -0.3
+    panda_joint3: 0.6
+    panda_joint4: -2.0
+    panda_joint6: 1.9
+    panda_joint7: 0.785
+  path:
+  - line
+  - [1.0, 0.0, 0.0]
+  - 0.1
+kinova_j4:
+  robot: kinova
+  elastic: j2s6s200_joint_4
+  frame: j2s6s200_end_effector
+  seed:
+    j2s6s200_joint_1: 4.8
+    j2s6s200_joint_2: 2.92
+    j2s6s200_joint_3: 1.0
+    j2s6s200_joint_4: 4.2
+    j2s6s200_joint_5: 1.44
+    j2s6s200_joint_6: 1.32
+  path:
+  - line
+  - [0.0, 0.0, 1.0]
+  - 0.1
+z1_j5:
+  robot: z1
+  elastic: joint5
+  locked:
+    jointGripper: 0.0
+  frame: gripperStator
+  seed:
+    joint2: 1.0
+    joint3: -1.2
+    joint4: 0.2
+  path:
+  - line
+  - [0.0, 0.0, 1.0]
+  - 0.08
