@@ -326,10 +326,10 @@ def check_horizon(
     decaying = len(adv.end.stable) and adv.end.minimum_phase and not len(adv.end.marginal)
     if rest is not None and rest.end and decaying:
         # with the outputs held the internal motion is autonomous and decays: the end rows
-        # can be met only through the start's transient, decayed over the whole horizon
-        # how far the slowest mode decays over the horizon: the conditioning of the rows
-        # grows like its inverse (UR10 static: 2.2e-5, converges; Panda elastic with
-        # `end: passive` 7.9e-9 and Z1 6.7e-22: every level stops)
+        # can be met only through the start's transient, decayed over the whole horizon by
+        # the slowest mode, and their conditioning grows like the inverse of that factor
+        # (UR10 static: 2.2e-5, converges; Panda elastic with `end: passive` 7.9e-9 and Z1
+        # 6.7e-22: every level stops)
         sigma = float(np.min(-adv.end.stable.real))
         _log.warning(
             "rest.end asks the %s velocities to vanish at the last node, but the zero "

@@ -51,9 +51,6 @@ BASIS_BAND_WIDE = 48
 #: fill stays inside the band too but needs no band storage
 BAND_BYTES = 256 * 2**20
 
-#: the primal regularizations ``δ`` a singular KKT matrix is retried with, in turn
-_DELTAS = (0.0, 1e-10, 1e-8, 1e-6)
-
 #: half-bands from which LAPACK's band LU runs blocked, on BLAS-3 kernels that OpenBLAS
 #: threads (NB = 32 in the reference LAPACK that OpenBLAS builds)
 _BLOCKED = 32
@@ -290,11 +287,11 @@ class KKTQP:
         # is retried with a small primal regularization δ I, as interior-point codes do
         attempts = 0
         solve_p = None
-        if self._solve_p is not None and self._data is not None and np.array_equal(data, self._data):
+        if self._data is not None and np.array_equal(data, self._data):  # set with _solve_p
             # the matrices of the last solve with another right-hand side (a second-order
             # correction, a strategy trial with the same model): its factorization holds
             solve_p = self._solve_p
-        for delta in _DELTAS if solve_p is None else ():
+        for delta in (0.0, 1e-10, 1e-8, 1e-6) if solve_p is None else ():
             attempts += 1
             solve_p = self._factor_band(data, delta) if self.use_band else self._factor_splu(data, delta)
             if solve_p is not None:
@@ -336,13 +333,12 @@ class KKTQP:
 
     def _factor_band(self, data: np.ndarray, delta: float = 0.0):
         ab = self.ab
-        kl = self.kl
         ab.fill(0.0)
         flat = ab.ravel(order="F")  # a view: ab is Fortran-contiguous
         flat[self.pos] = data
         if delta:
             flat[self.inv[: self.n] * self.ldab + (self.kl + self.ku)] += delta
-        ku = self.ku
+        kl, ku = self.kl, self.ku
         with band_threads(kl, ku):
             lub, piv, info = sla.lapack.dgbtrf(ab, kl, ku, overwrite_ab=True)
         if info != 0:

@@ -268,7 +268,6 @@ class BasisQP:
         diff = i[in_b] - j[in_b]
         kl = int(max(diff.max(initial=0), 0))
         ku = int(max(-diff.min(initial=0), 0))
-        self._wide = self._wide or max(kl, ku) > BASIS_BAND_WIDE
         if not band_fits(kl, ku, m):
             _log.debug("basis band kl=%d ku=%d too large: the KKT LU solves these QPs", kl, ku)
             self.usable = False

@@ -267,7 +267,7 @@ class NLP:
         # self.rest_v[1] at node N (less the rows other blocks imply: rows_rest)
         yd = self.yd_des
         seed = self.problem.seed
-        chosen = rest_rows(self.system, rest, m, self.stabilized, yd[0], yd[-1], seed)
+        chosen = rest_rows(self.system, rest, self.stabilized, yd[0], yd[-1], seed)
         self.rest_v = (chosen.start, chosen.end)
         all_at_rest = chosen.all_at_start
         if m and self.options.consistent_start and not all_at_rest:

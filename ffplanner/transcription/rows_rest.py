@@ -54,7 +54,6 @@ class RestRows:
 def rest_rows(
     system,
     rest: Rest,
-    m: int,
     stabilized: bool,
     yd_start: np.ndarray,
     yd_end: np.ndarray,
@@ -65,13 +64,12 @@ def rest_rows(
     Args:
         system: the system, minimal or absolute.
         rest: the task's rest setting.
-        m: the closure rows.
         stabilized: whether the servo rows are stabilized.
         yd_start, yd_end: the desired output velocities at the first and the last node.
         seed: the guess's seed pose (joint: value [rad or m]). The rank tests are made
             there.
     """
-    nv = system.nv
+    nv, m = system.nv, system.nlam  # m closure rows
     passive = np.asarray(system.passive_v, dtype=int)
 
     def requested(end: bool) -> np.ndarray:
