@@ -21,6 +21,7 @@ from ffplanner.analysis.refine_reasons import (
     time_law_note,
     unresolved_reason,
 )
+from ffplanner.analysis.targets import TargetPursuit
 from ffplanner.errors import ConfigError
 from ffplanner.model.absolute import AbsoluteSystem
 from ffplanner.problem.task import Problem, Task
@@ -70,7 +71,9 @@ def plan(
     The task's grid is the starting grid: after each solve the plan's output error is
     estimated (:mod:`ffplanner.analysis.accuracy`) and the grid refined where the estimate says
     (:mod:`ffplanner.analysis.refine`), each level warm-started from the coarser plan, until the
-    estimate is under ``accuracy.tolerance`` and no control oscillates from node to node
+    estimate is under every output's tolerance (:meth:`AccuracyOptions.resolved`:
+    ``accuracy.tolerance``, for a short position path ``accuracy.relative`` of its extent)
+    and no control oscillates from node to node
     (status ``converged``), or a cap is hit (status ``unresolved``). With
     ``accuracy.tolerance = 0`` the given grid is kept and the estimate only reported.
 
@@ -94,9 +97,9 @@ def plan(
         solver = solver or problem.solver
         accuracy = accuracy or problem.accuracy
         problem = formulate(problem.problem, problem.formulation)
-    accuracy = accuracy or AccuracyOptions()
     # the estimate runs on the minimal tree (absolute runs keep its coordinates first)
     model_system = minimal.system.minimal if isinstance(minimal.system, AbsoluteSystem) else minimal.system
+    accuracy = (accuracy or AccuracyOptions()).resolved(model_system, problem.reference)
     nodes_initial = problem.reference.horizon.nodes
     t_start = time.perf_counter()
     levels: list[Level] = []
@@ -111,11 +114,12 @@ def plan(
     previous: tuple[np.ndarray, object] | None = None
     # the last converged, non-oscillating plan above the tolerance: what a refined level
     # that fails returns (unresolved), rather than the failed iterate
-    coarser: tuple[Result, Estimate, float] | None = None
+    coarser: tuple[Result, Estimate] | None = None
     halved_tried = False  # the coarser plan's grid with every step halved, after a failure
     # consecutive levels whose controls oscillate: (nodes, largest zig-zag, h_max ω_max)
     oscillating: list[tuple[int, float, float]] = []
     failed: list[np.ndarray] = []  # the grids whose SQP failed
+    pursuit = TargetPursuit()  # the levels within the tolerance, short of the targets
     while True:
         if level_callback is not None:
             hz = problem.reference.horizon
@@ -169,12 +173,19 @@ def plan(
             if coarser is None:
                 if len(levels) > 1:
                     tried = ", ".join(f"{lv.nodes} ({lv.status})" for lv in levels)
-                    note = time_law_note(osc, problem.reference, result.t)
-                    _log.warning(
-                        "no level of the refinement converged without oscillation: %s%s", tried, note
-                    )
+                    law = time_law_note(osc, problem.reference, result.t)
+                    _log.warning("no level of the refinement converged without oscillation: %s%s", tried, law)
                 return result
-            kept, kept_est, kept_err = coarser
+            if pursuit.best is not None:
+                # a finer level for the targets failed: the best plan within the tolerance
+                kept, kept_est = pursuit.best
+                stop = pursuit.note(accuracy, f"the level of {nlp.N} nodes ({result.status.value})")
+                _log.info("%s", stop)
+                kept.info.refinement_levels = result.info.refinement_levels
+                kept.accuracy = report(kept_est, kept.t, accuracy, nodes_initial, levels, stop)
+                kept.timings["refinement_time_s"] = time.perf_counter() - t_start
+                return kept
+            kept, kept_est = coarser
             halved = grid_from_steps(kept.t, np.diff(kept.t) / 2)
             same = len(halved) == nlp.N and np.allclose(halved, result.t)
             elapsed = time.perf_counter() - t_start
@@ -195,14 +206,18 @@ def plan(
                 warm = replace(WarmStart.from_result(kept), advice=horizon)  # warned once
                 continue
             why_kept = failed_level_reason(
-                nlp.N, result.status.value, result.iterations, len(kept.t), kept_err, accuracy, advice
+                nlp.N,
+                result.status.value,
+                result.iterations,
+                len(kept.t),
+                max(kept_est.estimated_output_error.values()),
+                accuracy,
+                advice,
             )
             _log.warning("%s", why_kept)
             kept.status = Status.UNRESOLVED
             kept.info.refinement_levels = result.info.refinement_levels
-            kept.accuracy = report(
-                kept_est, kept.t, accuracy.tolerance, nodes_initial, levels, why_kept, accuracy.zigzag_limit
-            )
+            kept.accuracy = report(kept_est, kept.t, accuracy, nodes_initial, levels, why_kept)
             kept.timings["refinement_time_s"] = time.perf_counter() - t_start
             return kept
         est = _estimate(model_system, result, accuracy)
@@ -212,11 +227,12 @@ def plan(
         )
         elapsed = time.perf_counter() - t_start
         reason: str | None = None
+        note: str | None = None  # a converged plan short of its relative targets
         if not accuracy.refine:
             reason = given_grid_note(est, err, accuracy.zigzag_limit)
             if reason:
                 reason += time_law_note(est.oscillations, problem.reference, result.t)
-        elif err > accuracy.tolerance or est.oscillations:
+        elif accuracy.excess(est.estimated_output_error) > 1 or est.oscillations:
             zigzags = [o.ratio for o in est.oscillations if o.ratio > accuracy.zigzag_limit]
             if zigzags:  # (a burst alone is not a zig-zag that halving should shrink)
                 oscillating.append((nlp.N, max(zigzags), mode_step(advice, result.t)))
@@ -225,19 +241,25 @@ def plan(
             new_t = _next_grid(result.t, result.u, est, err, accuracy)
             persistent = persistent_oscillation(oscillating, nlp.options.scheme.rho_inf, accuracy.max_nodes)
             why = persistent or cap_reason(accuracy, len(levels), len(new_t), elapsed)
+            if not est.oscillations and accuracy.meets_tolerance(est.estimated_output_error):
+                why = pursuit.record(accuracy, result, est, elapsed) or why
             if why is None:
                 previous = (result.t, est) if est.oscillations else None
                 if not est.oscillations:
-                    coarser, halved_tried = (result, est, err), False
+                    coarser, halved_tried = (result, est), False
                 problem = problem.with_grid(new_t)
                 # an oscillating plan is an artefact: no start for the finer grid
                 warm = None if est.oscillations else WarmStart.from_iterate(nlp, x)
                 continue
-            # a persistent oscillation is not the fast mode's step: no step advice
-            step_advice = None if persistent else advice
-            reason = unresolved_reason(est, err, accuracy, why, model_system, step_advice, problem.rest)
-            reason += time_law_note(est.oscillations, problem.reference, result.t)
-            result.status = Status.UNRESOLVED
+            if pursuit.best is not None:  # within the tolerance: converged, the target noted
+                result, est = pursuit.best
+                note = pursuit.note(accuracy, why)
+            else:
+                # a persistent oscillation is not the fast mode's step: no step advice
+                step_advice = None if persistent else advice
+                reason = unresolved_reason(est, err, accuracy, why, model_system, step_advice, problem.rest)
+                reason += time_law_note(est.oscillations, problem.reference, result.t)
+                result.status = Status.UNRESOLVED
         elif len(levels) > 1:
             result, est = _optimized(
                 problem,
@@ -257,12 +279,12 @@ def plan(
                 max(_OPTIMIZE_TIME * result.timings["solve_time_s"], _OPTIMIZE_TIME_MIN),
                 failed,
             )
-        result.accuracy = report(
-            est, result.t, accuracy.tolerance, nodes_initial, levels, reason, accuracy.zigzag_limit
-        )
+        result.accuracy = report(est, result.t, accuracy, nodes_initial, levels, reason or note)
         result.timings["refinement_time_s"] = time.perf_counter() - t_start
         if reason:
             _log.warning("%s", reason)
+        elif note:
+            _log.info("%s", note)
         return result
 
 
@@ -272,8 +294,7 @@ def _estimate(system, result: Result, acc: AccuracyOptions):
     est = estimate(
         system, result.t, result.q[:, : system.nq], result.v[:, : system.nv], result.u, acc.zigzag_limit
     )
-    err = max(est.estimated_output_error.values(), default=0.0)
-    if acc.refine and err <= acc.tolerance:
+    if acc.refine and acc.meets_tolerance(est.estimated_output_error):
         est.oscillations = [o for o in est.oscillations if o.ratio > acc.zigzag_limit]
     return est
 
@@ -405,15 +426,14 @@ def _optimized(
     failed = [] if failed is None else failed
     rates = None
     if previous is not None:
-        rates = fitted_rates(
-            previous[0], previous[1].contributions, result.t, est.contributions, est.output_slices
-        )
+        coarse_t, coarse_est = previous
+        rates = fitted_rates(coarse_t, acc.scaled(coarse_est), result.t, acc.scaled(est), est.output_slices)
     for low in (MIN_SPLIT, 2 * MIN_SPLIT):
         t = refined_grid(
             result.t,
-            est.contributions,
+            acc.scaled(est),
             est.output_slices,
-            acc.tolerance,
+            1.0,
             uniform=acc.refinement == "uniform",
             coarsen=low,
             rates=rates,
@@ -448,7 +468,7 @@ def _optimized(
         levels.append(Level(nlp2.N, cand.iterations, cand.status.value, err2, cand.timings["solve_time_s"]))
         if not cand.converged:
             failed.append(np.asarray(t))
-        if est2 is not None and err2 <= acc.tolerance and not est2.oscillations:
+        if est2 is not None and acc.excess(est2.estimated_output_error) <= 1 and not est2.oscillations:
             args = (acc, system, levels, nodes_initial, previous, budget, failed)
             return _optimized(problem, options, solver, callback, level_callback, nlp2, x2, cand, est2, *args)
     return result, est
@@ -469,6 +489,4 @@ def _next_grid(t, u, est, err: float, acc: AccuracyOptions) -> np.ndarray:
     otherwise the split with the fewest nodes whose predicted error meets the tolerance."""
     if est.oscillations or est.unbounded:
         return grid_from_steps(t, np.diff(t) / 2)
-    return refined_grid(
-        t, est.contributions, est.output_slices, acc.tolerance, uniform=acc.refinement == "uniform"
-    )
+    return refined_grid(t, acc.scaled(est), est.output_slices, 1.0, uniform=acc.refinement == "uniform")

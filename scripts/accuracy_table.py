@@ -1,9 +1,11 @@
 #!/usr/bin/env python
 """The measured table of docs/accuracy.md: the project's robots and generated elastic
-chains planned with default settings (tolerance 1e-4 in each output's unit), once with
-non-uniform and once with uniform refinement; one markdown row per task.
+chains planned with default settings (tolerance 1e-4 in each output's unit, the relative
+target of short position paths), once with non-uniform and once with uniform refinement;
+one markdown row per task.
 
-    python scripts/accuracy_table.py [NAME ...]   (names below; default: all)
+    python scripts/accuracy_table.py [NAME ...] [--rel-tol R]   (names below; default: all;
+    --rel-tol 0: the tolerance alone)
 
 The generated chains come from the tests' factory (``tests/chain_factory.py``): planar,
 no gravity, joint 1 driven and the others spring-dampers, the tip's y on a line.
@@ -40,14 +42,16 @@ CHAINS = {
 }
 
 
-def _task(name: str, folder: Path) -> ffplanner.Task:
+def _task(name: str, folder: Path, rel_tol: float | None) -> ffplanner.Task:
     if name in ROBOTS:
-        return ffplanner.load_task(ROOT / "robots" / ROBOTS[name] / "task.yaml")
-    return ffplanner.load_task(write_chain(folder / name, CHAINS[name]))
+        task = ffplanner.load_task(ROOT / "robots" / ROBOTS[name] / "task.yaml")
+    else:
+        task = ffplanner.load_task(write_chain(folder / name, CHAINS[name]))
+    return task.override(rel_tol=rel_tol)
 
 
-def _row(name: str, folder: Path) -> str:
-    task = _task(name, folder)
+def _row(name: str, folder: Path, rel_tol: float | None) -> str:
+    task = _task(name, folder, rel_tol)
     runs = {}
     for mode in ("non-uniform", "uniform"):
         t0 = time.perf_counter()
@@ -58,7 +62,11 @@ def _row(name: str, folder: Path) -> str:
     levels = " → ".join(
         f"{lv.nodes}" + ("" if lv.status == "converged" else f" ({lv.status})") for lv in res.accuracy.levels
     )
-    est = ", ".join(f"{k} {v:.2g}" for k, v in res.accuracy.estimated_output_error.items())
+    acc = res.accuracy
+    est = ", ".join(
+        f"{k} {v:.2g} ({acc.output_target.get(k, acc.tolerance):.2g})"
+        for k, v in acc.estimated_output_error.items()
+    )
     return (
         f"| {name} | {res.status.value}: {levels}; **{len(res.t)}** | {est} | "
         f"{even.status.value}: {len(even.t)} | {wall:.1f} s (uniform {wall_even:.1f} s) |"
@@ -69,16 +77,20 @@ def main() -> None:
     names = [*ROBOTS, *CHAINS]
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("names", nargs="*", help="of " + ", ".join(names) + " (default: all)")
+    ap.add_argument("--rel-tol", type=float, help="accuracy.relative (default: the package's; 0: off)")
     args = ap.parse_args()
     unknown = [n for n in args.names if n not in names]
     if unknown:
         ap.error(f"unknown task {', '.join(unknown)}: expected one of {', '.join(names)}")
     args.names = args.names or names
-    print("| task | non-uniform: status, levels; nodes | final estimate | uniform: status, nodes | time |")
+    print(
+        "| task | non-uniform: status, levels; nodes | final estimate (target) "
+        "| uniform: status, nodes | time |"
+    )
     print("|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.names:
-            print(_row(name, Path(tmp)), flush=True)
+            print(_row(name, Path(tmp), args.rel_tol), flush=True)
 
 
 if __name__ == "__main__":

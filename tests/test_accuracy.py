@@ -178,12 +178,86 @@ def test_non_uniform_plan_round_trips(tmp_path):
     assert np.all(np.isfinite(s["u"]))
 
 
+@pytest.mark.slow
+def test_the_targets_are_reported_and_kept_through_the_run_folder(tmp_path, capsys):
+    """The elastic double pendulum's tip on a 5 cm path: the command line reports the
+    target (5e-6 m) beside the tolerance, summary.json and result.npz keep it, the plan
+    meets it; ``--rel-tol 0`` plans to the tolerance alone, with fewer nodes."""
+    import json
+
+    task = ROOT / "robots" / "double_pendulum_elastic" / "task.yaml"
+    assert main(["plan", str(task), "--out", str(tmp_path / "a")]) == 0
+    assert "target tip 5e-06 (short path)" in capsys.readouterr().out
+    acc = json.loads((tmp_path / "a" / "summary.json").read_text())["accuracy"]
+    assert acc["output_target"] == {"tip": pytest.approx(5e-6)} and acc["tolerance"] == 1e-4
+    assert acc["estimated_output_error"]["tip"] <= 5e-6
+    back = ffplanner.Result.load(tmp_path / "a" / "result.npz")
+    assert back.accuracy.output_target == acc["output_target"]
+    assert main(["plan", str(task), "--rel-tol", "0", "--out", str(tmp_path / "b")]) == 0
+    alone = json.loads((tmp_path / "b" / "summary.json").read_text())["accuracy"]
+    assert alone["output_target"] == {"tip": 1e-4} and alone["nodes"] < acc["nodes"]
+
+
 def test_accuracy_options_are_validated():
-    for bad in ({"tolerance": -1.0}, {"max_nodes": 2}, {"zigzag_limit": 1.5}):
+    for bad in ({"tolerance": -1.0}, {"max_nodes": 2}, {"zigzag_limit": 1.5}, {"relative": -1e-4}):
         with pytest.raises(ConfigError):
             AccuracyOptions(**bad)
     with pytest.raises(ConfigError, match="--tol"):
         serial_task(tol=-1.0)
+    with pytest.raises(ConfigError, match="--rel-tol"):
+        serial_task(rel_tol=1.5)
+
+
+def test_a_short_position_path_gets_a_tolerance_relative_to_its_extent():
+    """The serial task's cart runs 2 m, its tip along a half circle of radius 1 m (a 2 m by
+    1 m box, √5 m): ``relative`` times that, between a twentieth of the tolerance and the
+    tolerance itself; the same for the tip of the Kinova, whose orientation keeps the
+    tolerance."""
+    problem = serial_task().problem
+    system, ref = problem.system, problem.reference
+
+    def limits(**kw):
+        return AccuracyOptions(tolerance=1e-4, **kw).resolved(system, ref).targets()
+
+    assert limits(relative=1e-4) == {"cart": 1e-4, "tip": 1e-4}  # long paths: the tolerance
+    tight = limits(relative=2e-5)
+    assert tight["cart"] == pytest.approx(4e-5) and tight["tip"] == pytest.approx(2e-5 * 5**0.5)
+    assert limits(relative=1e-8) == pytest.approx({"cart": 5e-6, "tip": 5e-6})  # the floor
+    assert limits(relative=0.0) == {"cart": 1e-4, "tip": 1e-4}
+    assert AccuracyOptions(tolerance=0.0).resolved(system, ref).targets() == {}  # given grid
+    kinova = ffplanner.load_task(ROOT / "robots" / "kinova_elastic" / "task.yaml")
+    k = kinova.accuracy.resolved(kinova.problem.system, kinova.problem.reference).targets()
+    # the arc of radius 0.1 m from 180° to 60° spans 0.15 m along x and 0.1 m along
+    # (0, 0.6, 0.8): a box of 0.15 m by 0.06 m by 0.08 m
+    assert k["hand"] == pytest.approx(1e-4 * np.linalg.norm([0.15, 0.06, 0.08]), rel=1e-3)
+    assert k["hand_rot"] == 1e-4
+
+
+def test_the_pursuit_of_a_target_stops_where_the_estimate_stops_falling_or_time_runs_out():
+    """Levels within the tolerance, short of a 1e-5 target: the best is kept; the pursuit
+    stops when a level gains less than GAIN, or after TIME_FACTOR times the time the
+    tolerance took (at least TIME_MIN)."""
+    from types import SimpleNamespace
+
+    from ffplanner.analysis.targets import GAIN, TIME_FACTOR, TIME_MIN, TargetPursuit
+
+    acc = AccuracyOptions(tolerance=1e-4, output_target=(("tip", 1e-5),))
+
+    def level(err):
+        return SimpleNamespace(estimated_output_error={"tip": err})
+
+    p = TargetPursuit()
+    assert p.record(acc, "a", level(8e-5), 1.0) is None
+    assert p.record(acc, "b", level(8e-5 * GAIN * 0.99), 1.5) is None
+    why = p.record(acc, "c", level(8e-5 * GAIN**2 * 1.01), 2.0)
+    assert why is not None and "stopped falling" in why and p.best[0] == "c"
+    assert p.record(acc, "d", level(9e-5), 2.2) is not None and p.best[0] == "c"
+    note = p.note(acc, why)
+    assert "'tip'" in note and "1e-05" in note and f"{8e-5 * GAIN**2 * 1.01:.3g}" in note
+    slow = TargetPursuit()
+    assert slow.record(acc, "a", level(8e-5), 1.0) is None
+    late = max(TIME_FACTOR * 1.0, 1.0 + TIME_MIN) + 0.1
+    assert slow.record(acc, "b", level(2e-5), late) is not None
 
 
 def test_persistent_oscillation_is_told_apart_from_an_unresolved_mode():

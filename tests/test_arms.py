@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from factories import assert_pd_bars, midpoint_zigzag, robot_task_with_rest
+from factories import arm_task, assert_pd_bars, midpoint_zigzag, robot_task_with_rest
 
 import ffplanner
 from ffplanner.analysis.boundary import END_SHARE, MOVING, moving_end, moving_start
@@ -176,10 +176,12 @@ def test_a_failed_non_uniform_level_falls_back_to_the_uniform_refinement(tmp_pat
     ur5_shoulder --rest): 116 and 231 nodes converge above the tolerance, the
     non-uniform 304-node grid the estimate asks for stops (line_search_failed). That
     ended the plan `unresolved` with the 231-node plan; the planner now refines that plan
-    uniformly (461 nodes, warm from it), which converges within the tolerance."""
+    uniformly (461 nodes, warm from it), which converges within the tolerance. The
+    tolerance alone (``rel_tol=0``): those are the grids of the case; the 0.1 m line's
+    relative target leads elsewhere."""
     (tmp_path / "system.yaml").write_text(UR5_SHOULDER_SYSTEM)
     (tmp_path / "task.yaml").write_text(UR5_SHOULDER_TASK)
-    task = ffplanner.load_task(tmp_path / "task.yaml")
+    task = ffplanner.load_task(tmp_path / "task.yaml").override(rel_tol=0)
     r = ffplanner.plan(task)
     levels = r.accuracy.levels
     assert r.converged, (r.status, r.accuracy.reason)
@@ -193,3 +195,24 @@ def test_a_failed_non_uniform_level_falls_back_to_the_uniform_refinement(tmp_pat
     assert len(r.t) < levels[i + 1].nodes
     assert max(r.accuracy.estimated_output_error.values()) <= task.accuracy.tolerance
     assert np.all(midpoint_zigzag(r.u) <= 0.15)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "arm, post, outputs", [("twodofs", 0.8, ["tool"]), ("so101", 0.6, ["tool", "tool_rot"])]
+)
+def test_light_arms_on_5_cm_lines_meet_the_pd_bars_through_the_relative_target(arm, post, outputs, tmp_path):
+    """TwoDofs and the SO-101 as scripts/arms.py sets them up (5 cm lines; the post-actuation
+    its horizon advice gives): kp 100 holds these light arms to 0.04 and 0.6 mm alone, so a
+    tenth of that needs the position to a few µm. The default target of a 5 cm path,
+    5e-6 m, gets there; the tolerance alone (1e-4) stops above it."""
+    task = ffplanner.load_task(arm_task(arm, tmp_path, 0.3, post))
+    r = ffplanner.plan(task)
+    assert r.converged, r.status
+    acc = r.accuracy
+    assert acc.output_target["tool"] == pytest.approx(5e-6)
+    assert acc.estimated_output_error["tool"] <= 5e-6
+    assert np.all(midpoint_zigzag(r.u) <= 0.15), midpoint_zigzag(r.u)
+    assert_pd_bars(r, task, outputs)
+    alone = ffplanner.plan(task.override(rel_tol=0))
+    assert alone.converged and alone.accuracy.estimated_output_error["tool"] > 5e-6

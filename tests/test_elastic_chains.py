@@ -35,10 +35,12 @@ def test_non_uniform_refinement_needs_fewer_nodes_than_uniform(tmp_path):
     """The acceptance bar, for the same tolerance, on a chain where it pays (5 links,
     c = 40 N m/rad, d = 0.05 N m s/rad): both modes meet the tolerance smooth, the
     non-uniform grid with at least 10 % fewer nodes. The figures, and the robots where
-    the two modes now tie, are in docs/accuracy.md."""
+    the two modes now tie, are in docs/accuracy.md. The tolerance alone (``rel_tol=0``):
+    with the 0.2 m line's target (2e-5 m) both modes go 100 → 199 (zig-zag 0.25) → 397,
+    and the fitted rates after the oscillating level leave no room to thin it out."""
     from dataclasses import replace
 
-    task = ffplanner.load_task(write_chain(tmp_path, Chain(5, 40.0, 0.05)))
+    task = ffplanner.load_task(write_chain(tmp_path, Chain(5, 40.0, 0.05))).override(rel_tol=0)
     plans = {}
     for mode in ("non-uniform", "uniform"):
         plans[mode] = ffplanner.plan(replace(task, accuracy=replace(task.accuracy, refinement=mode)))

@@ -21,7 +21,8 @@ derivation and the measured honesty of the estimate.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -45,6 +46,11 @@ from ffplanner.model.system import System
 # 300, the plans that meet the tolerance at most 8
 BURST_LIMIT = 12.0
 REFINEMENTS = ("non-uniform", "uniform")
+# a position output's tolerance is never tightened below this fraction of the absolute
+# one: a motion of 5 cm or less gets a twentieth of it (docs/accuracy.md, "Small motions")
+RELATIVE_FLOOR = 0.05
+# the reference is sampled at this many times to measure a position path's extent
+EXTENT_SAMPLES = 401
 
 
 @dataclass(frozen=True)
@@ -54,6 +60,12 @@ class AccuracyOptions:
     Attributes:
         tolerance: the estimated output error allowed [each output's unit: m or rad];
             ``0`` keeps the given grid (no refinement, no ``unresolved`` for error).
+        relative: the refinement aims, for a position output, at most at this fraction
+            of the extent of its path (the diagonal of the path's bounding box over the
+            horizon [m]), never below ``RELATIVE_FLOOR · tolerance`` [-]; 0: off. The
+            target is pursued while the estimate keeps falling and the time allows
+            (:mod:`ffplanner.analysis.targets`); a plan within ``tolerance`` that misses
+            it is still ``converged``, with a note.
         max_nodes: refinement stops (status ``unresolved``) before a grid would exceed it.
         max_levels: refinement levels at most (each one a warm-started solve).
         max_time_s: wall time [s] of all levels after which refinement stops.
@@ -62,14 +74,19 @@ class AccuracyOptions:
             its neighbours) relative to ``max |u|``.
         refinement: ``"non-uniform"`` (nodes where the error arises) or ``"uniform"``
             (every step divided alike; for comparison).
+        output_target: per named output, the error the refinement aims for [m or rad],
+            as :meth:`resolved` derives it for one problem; an output not listed has
+            ``tolerance``.
     """
 
     tolerance: float = 1e-4
+    relative: float = 1e-4
     max_nodes: int = 4000
     max_levels: int = 8
     max_time_s: float = 900.0
     zigzag_limit: float = 0.15
     refinement: str = "non-uniform"
+    output_target: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self) -> None:
         if self.refinement not in REFINEMENTS:
@@ -83,6 +100,12 @@ class AccuracyOptions:
                 f"got {self.tolerance!r}",
                 field="accuracy.tolerance",
                 expected="a number >= 0 (0: keep the given grid)",
+            )
+        if isinstance(self.relative, bool) or not (np.isfinite(self.relative) and 0 <= self.relative < 1):
+            raise ConfigError(
+                f"got {self.relative!r}",
+                field="accuracy.relative",
+                expected="a fraction in [0, 1) of a position path's extent (0: off)",
             )
         for name, low in (("max_nodes", 3), ("max_levels", 1)):
             val = getattr(self, name)
@@ -100,6 +123,52 @@ class AccuracyOptions:
     @property
     def refine(self) -> bool:
         return self.tolerance > 0
+
+    def target(self, output: str) -> float:
+        """The refinement's target for one named output [m or rad]: ``tolerance``, or for
+        a short position path the tighter relative target."""
+        return dict(self.output_target).get(output, self.tolerance)
+
+    def targets(self) -> dict[str, float]:
+        """Every resolved output's target [m or rad] (empty before :meth:`resolved`)."""
+        return dict(self.output_target)
+
+    def excess(self, errors: Mapping[str, float]) -> float:
+        """The largest estimated output error relative to its output's target (above 1:
+        the plan misses it); 0 without outputs."""
+        return max((e / self.target(k) for k, e in errors.items()), default=0.0)
+
+    def meets_tolerance(self, errors: Mapping[str, float]) -> bool:
+        """Whether every estimated output error is within ``tolerance`` itself."""
+        return all(e <= self.tolerance for e in errors.values())
+
+    def resolved(self, system: System, reference) -> AccuracyOptions:
+        """These options with every output's target set for the problem of ``system``
+        and ``reference`` (its :class:`~ffplanner.problem.paths.Reference`): ``tolerance``,
+        and for a position output at most ``relative`` times its path's extent. A 5 cm
+        motion of a light arm is then planned to 5e-6 m, where 1e-4 m would be the size of
+        what a stiff PD loop alone achieves (docs/accuracy.md, "Small motions")."""
+        if not self.refine:
+            return self
+        hz = reference.horizon
+        y = reference(np.linspace(0.0, hz.duration, EXTENT_SAMPLES))[0]
+        tols = []
+        for o in system.outputs:
+            tol = self.tolerance
+            if o.kind == "position" and self.relative > 0:
+                extent = float(np.linalg.norm(np.ptp(y[:, system.output_slice(o.name)], axis=0)))
+                if extent > 0:
+                    tol = float(np.clip(self.relative * extent, RELATIVE_FLOOR * tol, tol))
+            tols.append((o.name, tol))
+        return replace(self, output_target=tuple(tols))
+
+    def scaled(self, est: Estimate) -> np.ndarray:
+        """The estimate's contributions in units of each output's target: what the
+        refinement meets with a tolerance of 1."""
+        c = est.contributions.copy()
+        for name, sl in zip(est.estimated_output_error, est.output_slices, strict=True):
+            c[..., sl] /= self.target(name)
+        return c
 
 
 @dataclass
@@ -159,10 +228,6 @@ class Estimate:
     zigzag: dict[str, float] = field(default_factory=dict)
     oscillations: list[Oscillation] = field(default_factory=list)
     unbounded: list[int] = field(default_factory=list)
-
-    def ratio(self, tolerance: float) -> float:
-        """The largest estimated output error relative to ``tolerance``."""
-        return max(self.estimated_output_error.values(), default=0.0) / tolerance
 
     def as_dict(self) -> dict:
         return {
@@ -277,18 +342,19 @@ def _contributions(
 def report(
     est: Estimate,
     t: np.ndarray,
-    tolerance: float,
+    acc: AccuracyOptions,
     nodes_initial: int,
     levels: list[Level],
     reason: str | None,
-    zigzag_limit: float = 0.15,
 ) -> AccuracyReport:
-    """The accuracy report of a plan on its grid ``t`` [s] from its estimate."""
+    """The accuracy report of a plan on its grid ``t`` [s] from its estimate, against
+    the (resolved) options ``acc``."""
     h = np.diff(t)
     uniform = bool(np.ptp(h) <= 1e-9 * h.mean())
     d = est.as_dict()
     return AccuracyReport(
-        tolerance=float(tolerance),
+        tolerance=float(acc.tolerance),
+        output_target={k: acc.target(k) for k in est.estimated_output_error} if acc.refine else {},
         estimated_output_error=d["estimated_output_error"],
         worst=d["worst"],
         nodes_initial=int(nodes_initial),
@@ -304,7 +370,7 @@ def report(
         error=est.error,
         min_step_s=float(h.min()),
         max_step_s=float(h.max()),
-        zigzag_limit=float(zigzag_limit),
+        zigzag_limit=float(acc.zigzag_limit),
     )
 
 

@@ -3,7 +3,7 @@ data, read and written by the run folder; :mod:`ffplanner.analysis.accuracy` com
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -28,6 +28,10 @@ class AccuracyReport:
 
     Attributes:
         tolerance: the target [each output's unit]; 0: the grid was given.
+        output_target: per named output, what the refinement aimed at [m or rad]:
+            ``tolerance``, for a short position path a fraction of its extent
+            (:class:`~ffplanner.analysis.accuracy.AccuracyOptions`, ``relative``); empty
+            when the grid was given.
         estimated_output_error: per named output [m or rad] (:class:`Estimate`).
         worst: per named output, the node and time [s] of its largest error.
         nodes_initial, nodes: the task's grid size and the final one.
@@ -59,6 +63,7 @@ class AccuracyReport:
     min_step_s: float
     max_step_s: float
     zigzag_limit: float = 0.15
+    output_target: dict[str, float] = field(default_factory=dict)
 
     def as_dict(self) -> dict:
         """The JSON block (no arrays)."""
@@ -75,7 +80,9 @@ class AccuracyReport:
         """
         try:
             levels = [Level(**lv) for lv in d["levels"]]
-            kw = {k: d[k] for k in cls.__dataclass_fields__ if k not in ("error", "levels")}
+            # runs saved before per-output tolerances have none: the one tolerance held
+            kw = {k: d[k] for k in cls.__dataclass_fields__ if k not in ("error", "levels", "output_target")}
+            kw["output_target"] = dict(d.get("output_target", {}))
             return cls(**kw, levels=levels, error=np.asarray(error, dtype=float))
         except (KeyError, TypeError) as exc:
             raise ConfigError(f"not an accuracy report ({exc})", field="accuracy") from None
@@ -84,6 +91,9 @@ class AccuracyReport:
         """The CLI summary lines."""
         errs = ", ".join(f"{k} {v:.3g}" for k, v in self.estimated_output_error.items())
         tol = "given grid (--tol 0)" if self.tolerance == 0 else f"tolerance {self.tolerance:g}"
+        tighter = {k: v for k, v in self.output_target.items() if v < self.tolerance}
+        if tighter:
+            tol += "; target " + ", ".join(f"{k} {v:.3g}" for k, v in tighter.items()) + " (short path)"
         out = [
             f"accuracy: estimated output error {errs} ({tol}; {self.propagation} "
             f"propagation); grid {self.grid}, N = {self.nodes_initial} -> {self.nodes}, "

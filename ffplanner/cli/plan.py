@@ -40,6 +40,12 @@ def register(sub) -> None:
         "allowed, in each output's unit (m, rad; default 1e-4, accuracy.tolerance "
         "in the task); 0 keeps the given grid",
     )
+    p.add_argument(
+        "--rel-tol",
+        type=float,
+        help="a position output's tolerance is at most this fraction of its path's extent, "
+        "never below a twentieth of --tol (default 1e-4, accuracy.relative in the task; 0: off)",
+    )
     p.add_argument("--rho-inf", type=float, help="override the generalized-alpha spectral radius")
     p.add_argument(
         "--stabilized",
@@ -132,6 +138,7 @@ def run(args) -> int:
         formulation=args.formulation,
         stabilized=args.stabilized,
         tol=args.tol,
+        rel_tol=args.rel_tol,
     )
     if args.classical:
         return _classical(task)

@@ -92,15 +92,22 @@ class Task:
         formulation: str | None = None,
         stabilized: bool | None = None,
         tol: float | None = None,
+        rel_tol: float | None = None,
     ) -> Task:
         """A copy with the command-line overrides applied (validated); ``tol`` is the
-        accuracy tolerance [each output's unit] (0: keep the given grid)."""
+        accuracy tolerance [each output's unit] (0: keep the given grid), ``rel_tol`` the
+        fraction of a position path's extent the refinement aims at [-] (0: off)."""
         task = self
         if tol is not None:
             try:
                 task = replace(task, accuracy=replace(task.accuracy, tolerance=tol))
             except ConfigError as exc:
                 raise exc.relabel("--tol") from None
+        if rel_tol is not None:
+            try:
+                task = replace(task, accuracy=replace(task.accuracy, relative=rel_tol))
+            except ConfigError as exc:
+                raise exc.relabel("--rel-tol") from None
         if nodes is not None:
             try:
                 problem = task.problem.with_nodes(nodes)
@@ -407,12 +414,16 @@ def load_task(path: str | FsPath, system: System | None = None) -> Task:
 
 
 def _parse_accuracy(sec: Section) -> AccuracyOptions:
-    """``accuracy: {tolerance, max_nodes, max_levels, max_time_s, zigzag_limit}``."""
-    sec.check_keys(["tolerance", "max_nodes", "max_levels", "max_time_s", "zigzag_limit", "refinement"])
+    """``accuracy: {tolerance, relative, max_nodes, max_levels, max_time_s, zigzag_limit,
+    refinement}``."""
+    sec.check_keys(
+        ["tolerance", "relative", "max_nodes", "max_levels", "max_time_s", "zigzag_limit", "refinement"]
+    )
     d = AccuracyOptions()
     try:
         return AccuracyOptions(
             tolerance=sec.number("tolerance", d.tolerance, low=0.0),
+            relative=sec.number("relative", d.relative, low=0.0),
             max_nodes=int(sec.number("max_nodes", d.max_nodes, integer=True, low=3)),
             max_levels=int(sec.number("max_levels", d.max_levels, integer=True, low=1)),
             max_time_s=sec.number("max_time_s", d.max_time_s, low=0.0, low_open=True),

@@ -351,7 +351,9 @@ def accuracy_figure(results: Sequence[Result], labels: Sequence[str] | None = No
                 label=f"{label + ': ' if label else ''}{name}",
             )
         if acc.tolerance > 0:
-            axes[0].axhline(acc.tolerance, color="0.4", linewidth=0.8, linestyle="--")
+            # a short position path has its own, tighter tolerance (one line per value)
+            for tol in sorted({acc.output_target.get(n, acc.tolerance) for n in names}):
+                axes[0].axhline(tol, color="0.4", linewidth=0.8, linestyle="--")
         h = np.diff(r.t)
         axes[1].semilogy(0.5 * (r.t[1:] + r.t[:-1]), h, color=color, label=label or None)
     axes[0].set_ylabel("estimated error [m, rad]")
