@@ -489,4 +489,7 @@ def _next_grid(t, u, est, err: float, acc: AccuracyOptions) -> np.ndarray:
     otherwise the split with the fewest nodes whose predicted error meets the tolerance."""
     if est.oscillations or est.unbounded:
         return grid_from_steps(t, np.diff(t) / 2)
-    return refined_grid(t, acc.scaled(est), est.output_slices, 1.0, uniform=acc.refinement == "uniform")
+    # the tolerance first, then the targets: aimed at a target at once, the UR10's line
+    # went 397 → 1585 nodes (31 iterations, 20 s) where the tolerance needs half of them
+    c = acc.scaled(est, targets=acc.meets_tolerance(est.estimated_output_error))
+    return refined_grid(t, c, est.output_slices, 1.0, uniform=acc.refinement == "uniform")

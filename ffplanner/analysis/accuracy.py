@@ -162,12 +162,12 @@ class AccuracyOptions:
             tols.append((o.name, tol))
         return replace(self, output_target=tuple(tols))
 
-    def scaled(self, est: Estimate) -> np.ndarray:
-        """The estimate's contributions in units of each output's target: what the
-        refinement meets with a tolerance of 1."""
+    def scaled(self, est: Estimate, targets: bool = True) -> np.ndarray:
+        """The estimate's contributions in units of each output's target (``targets``)
+        or of the tolerance: what the refinement meets with a tolerance of 1."""
         c = est.contributions.copy()
         for name, sl in zip(est.estimated_output_error, est.output_slices, strict=True):
-            c[..., sl] /= self.target(name)
+            c[..., sl] /= self.target(name) if targets else self.tolerance
         return c
 
 
