@@ -71,10 +71,11 @@ def plan(
     The task's grid is the starting grid: after each solve the plan's output error is
     estimated (:mod:`ffplanner.analysis.accuracy`) and the grid refined where the estimate says
     (:mod:`ffplanner.analysis.refine`), each level warm-started from the coarser plan, until the
-    estimate is under every output's tolerance (:meth:`AccuracyOptions.resolved`:
-    ``accuracy.tolerance``, for a short position path ``accuracy.relative`` of its extent)
-    and no control oscillates from node to node
-    (status ``converged``), or a cap is hit (status ``unresolved``). With
+    estimate is under ``accuracy.tolerance`` and no control oscillates from node to node
+    (status ``converged``), or a cap is hit (status ``unresolved``). A short position path
+    is refined on towards its relative target (:meth:`AccuracyOptions.resolved`) while
+    that pays (:mod:`ffplanner.analysis.targets`); a plan within the tolerance that misses
+    it stays ``converged``, with a note in ``accuracy.reason``. With
     ``accuracy.tolerance = 0`` the given grid is kept and the estimate only reported.
 
     Args:
@@ -112,8 +113,9 @@ def plan(
     horizon = None  # the zero-dynamics advice of the first level: the same on every grid
     # the last level whose plan was an artefact: its estimate gives refine.fitted_rates
     previous: tuple[np.ndarray, object] | None = None
-    # the last converged, non-oscillating plan above the tolerance: what a refined level
-    # that fails returns (unresolved), rather than the failed iterate
+    # the last converged, non-oscillating plan above its targets: what a refined level
+    # that fails returns (unresolved, or converged when within the tolerance), rather than
+    # the failed iterate
     coarser: tuple[Result, Estimate] | None = None
     halved_tried = False  # the coarser plan's grid with every step halved, after a failure
     # consecutive levels whose controls oscillate: (nodes, largest zig-zag, h_max ω_max)

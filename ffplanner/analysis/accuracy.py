@@ -46,8 +46,8 @@ from ffplanner.model.system import System
 # 300, the plans that meet the tolerance at most 8
 BURST_LIMIT = 12.0
 REFINEMENTS = ("non-uniform", "uniform")
-# a position output's tolerance is never tightened below this fraction of the absolute
-# one: a motion of 5 cm or less gets a twentieth of it (docs/accuracy.md, "Small motions")
+# a position output's target is never below this fraction of the tolerance: a motion of
+# 5 cm or less gets a twentieth of it (docs/accuracy.md, "Small motions")
 RELATIVE_FLOOR = 0.05
 # the reference is sampled at this many times to measure a position path's extent
 EXTENT_SAMPLES = 401
@@ -146,7 +146,7 @@ class AccuracyOptions:
         """These options with every output's target set for the problem of ``system``
         and ``reference`` (its :class:`~ffplanner.problem.paths.Reference`): ``tolerance``,
         and for a position output at most ``relative`` times its path's extent. A 5 cm
-        motion of a light arm is then planned to 5e-6 m, where 1e-4 m would be the size of
+        motion of a light arm is then refined towards 5e-6 m, where 1e-4 m would be the size of
         what a stiff PD loop alone achieves (docs/accuracy.md, "Small motions")."""
         if not self.refine:
             return self
