@@ -181,7 +181,7 @@ def plan(
             if pursuit.best is not None:
                 # a finer level for the targets failed: the best plan within the tolerance
                 kept, kept_est = pursuit.best
-                stop = pursuit.note(accuracy, f"the level of {nlp.N} nodes ({result.status.value})")
+                stop = pursuit.note(accuracy, f"the level of {nlp.N} nodes ended {result.status.value}")
                 _log.info("%s", stop)
                 kept.info.refinement_levels = result.info.refinement_levels
                 kept.accuracy = report(kept_est, kept.t, accuracy, nodes_initial, levels, stop)

@@ -129,7 +129,7 @@ def fast_mode_step(advice) -> str:
 
 
 def unresolved_reason(est, err, acc, why, system, advice, rest=None) -> str:
-    parts = [f"refinement stopped at {why}"]
+    parts = [f"refinement stopped: {why}"]
     if err > acc.tolerance:
         out = max(est.estimated_output_error, key=est.estimated_output_error.get)
         k, tk = est.worst[out]

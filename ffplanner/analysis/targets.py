@@ -67,7 +67,7 @@ class TargetPursuit:
         return (
             f"the plan meets the tolerance {acc.tolerance:g}; the target of '{out}' for its "
             f"short path ({acc.target(out):.3g}, accuracy.relative = {acc.relative:g} of its "
-            f"extent) was not reached: estimate {errors[out]:.3g}; refinement stopped at {why}"
+            f"extent) was not reached: estimate {errors[out]:.3g}; refinement stopped: {why}"
         )
 
 
