@@ -9,6 +9,7 @@ from dataclasses import replace
 import numpy as np
 
 from ffplanner.analysis.accuracy import AccuracyOptions, Estimate, Level, estimate, oscillations, report
+from ffplanner.analysis.next_grid import next_grid
 from ffplanner.analysis.refine import MIN_SPLIT, fitted_rates, grid_from_steps, refined_grid
 from ffplanner.analysis.refine_reasons import (
     RESOLVED,
@@ -240,7 +241,7 @@ def plan(
                 oscillating.append((nlp.N, max(zigzags), mode_step(advice, result.t)))
             else:
                 oscillating.clear()
-            new_t = _next_grid(result.t, result.u, est, err, accuracy)
+            new_t = next_grid(result.t, result.u, est, accuracy, nlp.options.scheme.rho_inf)
             persistent = persistent_oscillation(oscillating, nlp.options.scheme.rho_inf, accuracy.max_nodes)
             why = persistent or cap_reason(accuracy, len(levels), len(new_t), elapsed)
             if not est.oscillations and accuracy.meets_tolerance(est.estimated_output_error):
@@ -482,16 +483,3 @@ def _nowhere_finer(t: np.ndarray, tf: np.ndarray) -> bool:
     mid = 0.5 * (t[1:] + t[:-1])
     k = np.clip(np.searchsorted(tf, mid) - 1, 0, len(tf) - 2)
     return bool(np.all(np.diff(t) >= np.diff(tf)[k] * (1.0 - 1e-9)))
-
-
-def _next_grid(t, u, est, err: float, acc: AccuracyOptions) -> np.ndarray:
-    """The next level's grid: where the controls oscillate the plan is an artefact of
-    unresolved fast modes and its defects predict nothing, so every step is halved (as
-    where the defect check itself diverged);
-    otherwise the split with the fewest nodes whose predicted error meets the tolerance."""
-    if est.oscillations or est.unbounded:
-        return grid_from_steps(t, np.diff(t) / 2)
-    # the tolerance first, then the targets: aimed at a target at once, the UR10's line
-    # went 397 → 1585 nodes (31 iterations, 20 s) where the tolerance needs half of them
-    c = acc.scaled(est, targets=acc.meets_tolerance(est.estimated_output_error))
-    return refined_grid(t, c, est.output_slices, 1.0, uniform=acc.refinement == "uniform")

@@ -44,6 +44,23 @@ def test_kinova_feedforward_works_under_pd_and_the_estimate_is_honest(kinova):
         assert measured / 3 <= est <= 3 * measured, (name, est, measured)
 
 
+def test_kinova_non_uniform_refinement_needs_fewer_nodes_than_uniform(kinova):
+    """The acceptance bar on the issue's Kinova: the idle wrist zig-zags on the first 10
+    of the 80 nodes (the start transient), so those steps are halved where they are and
+    the rest split by the estimate; uniform refinement halves every step (317 nodes).
+    Both meet the tolerance smooth, the non-uniform grid with at least 10 % fewer nodes
+    (257 when measured; docs/accuracy.md)."""
+    from dataclasses import replace
+
+    task, fine = kinova
+    even = ffplanner.plan(replace(task, accuracy=replace(task.accuracy, refinement="uniform")))
+    for res in (fine, even):
+        assert res.status is ffplanner.Status.CONVERGED, res.accuracy
+        assert np.all(midpoint_zigzag(res.u) <= 0.15)
+    assert fine.accuracy.grid == "non-uniform" and even.accuracy.grid == "uniform"
+    assert len(fine.t) <= 0.9 * len(even.t), (len(fine.t), len(even.t))
+
+
 # every task the project ships, planned as `ffplanner plan robots/<name>/task.yaml` would
 # (the Kinova is above): the UR5 default plan ended `unresolved` at 538 nodes for a day
 # without a test noticing, its idle wrist 3 (max |u| 0.01 N m) zig-zagging at 0.40 on

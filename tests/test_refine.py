@@ -1,12 +1,20 @@
-"""The fitted error model of the optimizing pass and the burst test of the controls
-(docs/accuracy.md, "Fitted rates" and "Bursts")."""
+"""The fitted error model of the optimizing pass, the burst test of the controls and
+where an oscillating plan's steps are halved (docs/accuracy.md, "Fitted rates",
+"Bursts" and "Oscillating plans")."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from ffplanner.analysis.accuracy import BURST_LIMIT, oscillations
-from ffplanner.analysis.refine import ORDER, fitted_rates, predicted_error, refined_grid
+from ffplanner.analysis.refine import (
+    ORDER,
+    OSCILLATION_GLOBAL,
+    fitted_rates,
+    oscillating_intervals,
+    predicted_error,
+    refined_grid,
+)
 
 
 def _sizes(t: np.ndarray, density, order) -> np.ndarray:
@@ -75,3 +83,22 @@ def test_a_burst_oscillates_and_the_start_mode_does_not():
     assert [o.actuator for o in osc] == ["burst"]
     assert osc[0].burst > BURST_LIMIT and abs(osc[0].t - 0.8) < 0.02
     assert "burst" in osc[0].describe(0.15)
+
+
+def test_a_start_zigzag_is_halved_where_it_is_and_a_long_one_everywhere():
+    """A zig-zag on the first 8 of 120 nodes (a start transient) marks those intervals
+    and as many again after them, nothing else; the same zig-zag over a third of the
+    horizon marks every interval, as does a call that names no control."""
+    t = np.linspace(0.0, 1.6, 120)
+    smooth = np.sin(np.pi * t / 1.6)
+    zig = np.where(np.arange(120) % 2, 1.0, -1.0)
+    start = smooth + 0.5 * zig * (np.arange(120) < 8)
+    long = smooth + 0.5 * zig * (np.arange(120) < 40)
+    u = np.stack([start, long], axis=1)
+    local = oscillating_intervals(t, u, [0], 0.15)
+    assert local.shape == (119,)
+    last = 8  # the last node whose neighbours still zig-zag, and the span's length after it
+    assert local[:last].all() and local[: 2 * last].all() and not local[2 * last + 2 :].any()
+    assert local.mean() <= OSCILLATION_GLOBAL
+    assert oscillating_intervals(t, u, [1], 0.15).all()
+    assert oscillating_intervals(t, u, [], 0.15).all()

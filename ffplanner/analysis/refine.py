@@ -46,6 +46,13 @@ RATE_CLEAR = 2 * ORDER
 # either end that a burst is not looked for in (see burst)
 BURST_FLOOR = 1e-2
 BURST_EDGE = 16
+# an oscillation is halved where |u_k − ū_k| exceeds this fraction of what the zig-zag
+# test allows (or of the control's largest deviation, for a burst), on a margin of the
+# span's own length (at least OSCILLATION_MARGIN intervals) either side; where that is
+# over OSCILLATION_GLOBAL of the intervals, every step is halved (oscillating_intervals)
+OSCILLATION_FRACTION = 0.5
+OSCILLATION_MARGIN = 3
+OSCILLATION_GLOBAL = 0.25
 
 
 def predicted_error(
@@ -227,6 +234,34 @@ def zigzag(t: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     dev = np.abs(u[1:-1] - ubar)
     scale = np.maximum(np.abs(u).max(axis=0), 1e-300)
     return dev, np.percentile(dev, 95, axis=0) / scale
+
+
+def oscillating_intervals(t: np.ndarray, u: np.ndarray, controls: list[int], limit: float) -> np.ndarray:
+    """The intervals (N-1,) bool where the controls ``controls`` (column indices of ``u``)
+    oscillate: the span from the first to the last node whose ``|u_k − ū_k|`` is above
+    OSCILLATION_FRACTION of ``limit · max |u|`` (the zig-zag test's scale) or of the
+    control's largest deviation (a burst), widened either side by its own length (at
+    least OSCILLATION_MARGIN intervals: the transient fades below the level before it
+    ends). Every interval when that is over OSCILLATION_GLOBAL of them: an oscillation
+    along the horizon (the UR5's idle wrist, its noise at nodes 1 … 267 of 269) is
+    halved everywhere."""
+    n_int = len(t) - 1
+    if len(t) < 3 or not controls:
+        return np.ones(n_int, dtype=bool)
+    dev, _ = zigzag(t, u)
+    nodes = []
+    for i in controls:
+        d = dev[:, i]
+        level = OSCILLATION_FRACTION * min(limit * float(np.abs(u[:, i]).max()), float(d.max(initial=0.0)))
+        nodes.extend((np.flatnonzero(d > level) + 1).tolist())  # inner node k: intervals k − 1, k
+    if not nodes:
+        return np.ones(n_int, dtype=bool)
+    mask = np.zeros(n_int, dtype=bool)
+    margin = max(OSCILLATION_MARGIN, max(nodes) - min(nodes))
+    mask[max(min(nodes) - 1 - margin, 0) : min(max(nodes) + 1 + margin, n_int)] = True
+    if mask.mean() > OSCILLATION_GLOBAL:
+        return np.ones(n_int, dtype=bool)
+    return mask
 
 
 def burst(dev: np.ndarray, u: np.ndarray) -> np.ndarray:

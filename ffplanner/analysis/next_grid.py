@@ -1,0 +1,55 @@
+"""The grid of the next refinement level: where the estimate says, and where the
+controls oscillate (docs/accuracy.md, "Refinement")."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ffplanner.analysis.accuracy import AccuracyOptions, Estimate
+from ffplanner.analysis.refine import grid_from_steps, oscillating_intervals, refined_grid
+
+
+def next_grid(
+    t: np.ndarray, u: np.ndarray, est: Estimate, acc: AccuracyOptions, rho_inf: float
+) -> np.ndarray:
+    """The next level's node times [s] from a plan on ``t`` [s] with controls ``u`` and
+    its estimate ``est``: the split with the fewest nodes whose predicted error meets the
+    tolerance (then the targets).
+
+    Where the controls oscillate the plan is an artefact of unresolved fast modes. An
+    oscillation confined to a short span (the start transient of the Kinova's idle wrist:
+    its first 10 of 159 nodes) has the steps of that span halved, on top of the error's
+    split elsewhere (:func:`~ffplanner.analysis.refine.oscillating_intervals`); one over
+    more of the horizon has every step halved, its defects predicting nothing (the
+    7-link chain's 200-node plan: the error's split asked for 797 nodes, halving gives
+    399, which meet the tolerance). Every step is also halved where the defect check
+    diverged, in uniform refinement, and with ``rho_inf >= 1``, whose undamped highest
+    frequency is not local (on grids graded near the start the UR5's idle wrist
+    zig-zagged along the whole horizon, growing towards the end)."""
+    h = np.diff(t)
+    uniform = acc.refinement == "uniform"
+    if est.unbounded or (est.oscillations and (uniform or rho_inf >= 1.0)):
+        return grid_from_steps(t, h / 2)
+    local = np.zeros(len(h), dtype=bool)
+    if est.oscillations:
+        names = list(est.zigzag)
+        local = oscillating_intervals(
+            t, u, [names.index(o.actuator) for o in est.oscillations], acc.zigzag_limit
+        )
+        if local.all():
+            return grid_from_steps(t, h / 2)
+    # the tolerance first, then the targets: aimed at a target at once, the UR10's line
+    # went 397 → 1585 nodes (31 iterations, 20 s) where the tolerance needs half of them
+    smooth = not local.any()
+    c = acc.scaled(est, targets=acc.meets_tolerance(est.estimated_output_error))
+    grid = refined_grid(t, c, est.output_slices, 1.0, uniform=uniform)
+    if smooth:
+        return grid
+    # the error's split, read at each interval's midpoint, with the oscillating steps halved
+    steps = np.diff(grid)
+    mid = 0.5 * (t[1:] + t[:-1])
+    h_err = steps[np.clip(np.searchsorted(grid, mid) - 1, 0, len(steps) - 1)]
+    return grid_from_steps(t, np.minimum(h_err, np.where(local, h / 2, h)))
+
+
+__all__ = ["next_grid"]
