@@ -6,7 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from factories import ROOT, SERIAL_TASK, serial_task
+from factories import ROOT, SERIAL_TASK, midpoint_zigzag, serial_task
 
 import ffplanner
 from ffplanner.analysis import accuracy
@@ -338,3 +338,38 @@ def test_a_burst_where_the_quintic_law_jerks_points_to_the_septic_law():
     assert time_law_note([], ref, t) == ""
     septic = Reference(ref.paths, time_law("septic"), hz)
     assert time_law_note([at_start], septic, t) == ""
+
+
+@pytest.mark.slow  # three refinement levels and a fallback: over a second
+def test_a_failed_non_uniform_level_falls_back_to_the_uniform_refinement(monkeypatch):
+    """A refined level whose SQP fails on a grid that resolves the fast modes, after a
+    coarser plan converged: the next level is the uniform refinement of that plan (2n − 1
+    nodes, warm from it), and the plan ends converged within the tolerance. The real case
+    was the UR5 with its shoulder elastic and rest rows at both ends (scripts/arms.py
+    ur5_shoulder --rest, ``rel_tol=0``): its non-uniform 304-node level stopped after 116
+    and 231 converged, and the uniform 461 converged warm. Since a start transient is
+    halved only where it is, that case goes 116 → 196 → 267 and every level converges,
+    so here the failure is injected: the serial task (100 → 397 → 692) with its third
+    solve reported as ``line_search_failed``."""
+    from ffplanner import planner
+
+    task = ffplanner.load_task(SERIAL_TASK)  # default refinement: 100 → 397 → 692
+    solve_level = planner._solve_level
+    calls = []
+
+    def failing_third(*args, **kwargs):
+        result, nlp, x = solve_level(*args, **kwargs)
+        calls.append(nlp.N)
+        if len(calls) == 3:
+            result.status = ffplanner.Status.LINE_SEARCH_FAILED
+        return result, nlp, x
+
+    monkeypatch.setattr(planner, "_solve_level", failing_third)
+    r = ffplanner.plan(task)
+    levels = r.accuracy.levels
+    assert r.converged, (r.status, r.accuracy.reason)
+    assert levels[2].status == "line_search_failed" and levels[2].nodes == calls[2]
+    before = max(lv.nodes for lv in levels[:2] if lv.status == "converged")
+    assert levels[3].nodes == 2 * before - 1 and levels[3].status == "converged"
+    assert max(r.accuracy.estimated_output_error.values()) <= task.accuracy.tolerance
+    assert np.all(midpoint_zigzag(r.u) <= 0.15)

@@ -171,30 +171,21 @@ rest: {start: all, end: passive}
 
 
 @pytest.mark.slow
-def test_a_failed_non_uniform_level_falls_back_to_the_uniform_refinement(tmp_path):
+def test_ur5_shoulder_with_rest_rows_at_both_ends_converges_by_default(tmp_path):
     """The UR5 with its shoulder elastic and rest rows at both ends (scripts/arms.py
-    ur5_shoulder --rest): 116 and 231 nodes converge above the tolerance, the
-    non-uniform 304-node grid the estimate asks for stops (line_search_failed). That
-    ended the plan `unresolved` with the 231-node plan; the planner now refines that plan
-    uniformly (461 nodes, warm from it), which converges within the tolerance. The
-    tolerance alone (``rel_tol=0``): those are the grids of the case; the 0.1 m line's
-    relative target leads elsewhere."""
+    ur5_shoulder --rest), the tolerance alone (``rel_tol=0``): its non-uniform 304-node
+    level used to stop (line_search_failed), and the plan needed the uniform fallback
+    (461 nodes, then 307). With the start transient halved where it is it goes
+    116 → 196 → 267; either way it must end converged within the tolerance, smooth and
+    at rest at the start (tests/test_accuracy.py injects the failure for the fallback)."""
     (tmp_path / "system.yaml").write_text(UR5_SHOULDER_SYSTEM)
     (tmp_path / "task.yaml").write_text(UR5_SHOULDER_TASK)
     task = ffplanner.load_task(tmp_path / "task.yaml").override(rel_tol=0)
     r = ffplanner.plan(task)
-    levels = r.accuracy.levels
     assert r.converged, (r.status, r.accuracy.reason)
-    failed = [i for i, lv in enumerate(levels) if lv.status != "converged"]
-    assert failed, "no level failed: the case no longer exercises the fallback"
-    i = failed[0]
-    before = max(lv.nodes for lv in levels[:i] if lv.status == "converged")
-    assert levels[i + 1].nodes == 2 * before - 1 and levels[i + 1].status == "converged"
-    # the optimizing pass still coarsens it (307 nodes): the failed non-uniform grid is
-    # finer than its candidate somewhere, so it does not rule the candidate out
-    assert len(r.t) < levels[i + 1].nodes
     assert max(r.accuracy.estimated_output_error.values()) <= task.accuracy.tolerance
     assert np.all(midpoint_zigzag(r.u) <= 0.15)
+    assert np.abs(r.v[0]).max() < 1e-9
 
 
 @pytest.mark.slow
