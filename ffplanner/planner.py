@@ -10,7 +10,7 @@ import numpy as np
 
 from ffplanner.analysis.accuracy import AccuracyOptions, Estimate, Level, estimate, oscillations, report
 from ffplanner.analysis.next_grid import next_grid
-from ffplanner.analysis.refine import MIN_SPLIT, fitted_rates, grid_from_steps, refined_grid
+from ffplanner.analysis.refine import MIN_SPLIT, fitted_rates, grid_from_steps, refined_grid, steps_at
 from ffplanner.analysis.refine_reasons import (
     RESOLVED,
     cap_reason,
@@ -480,6 +480,4 @@ def _optimized(
 def _nowhere_finer(t: np.ndarray, tf: np.ndarray) -> bool:
     """Whether every step of the grid ``t`` is at least the step of the grid ``tf`` at its
     midpoint (both over the same horizon [s])."""
-    mid = 0.5 * (t[1:] + t[:-1])
-    k = np.clip(np.searchsorted(tf, mid) - 1, 0, len(tf) - 2)
-    return bool(np.all(np.diff(t) >= np.diff(tf)[k] * (1.0 - 1e-9)))
+    return bool(np.all(np.diff(t) >= steps_at(t, tf) * (1.0 - 1e-9)))

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ffplanner.analysis.accuracy import AccuracyOptions, Estimate
-from ffplanner.analysis.refine import grid_from_steps, oscillating_intervals, refined_grid
+from ffplanner.analysis.refine import grid_from_steps, oscillating_intervals, refined_grid, steps_at
 
 
 def next_grid(
@@ -30,7 +30,7 @@ def next_grid(
     uniform = acc.refinement == "uniform"
     if est.unbounded or (est.oscillations and (uniform or rho_inf >= 1.0)):
         return grid_from_steps(t, h / 2)
-    local = np.zeros(len(h), dtype=bool)
+    local = None
     if est.oscillations:
         names = list(est.zigzag)
         local = oscillating_intervals(
@@ -40,16 +40,12 @@ def next_grid(
             return grid_from_steps(t, h / 2)
     # the tolerance first, then the targets: aimed at a target at once, the UR10's line
     # went 397 → 1585 nodes (31 iterations, 20 s) where the tolerance needs half of them
-    smooth = not local.any()
     c = acc.scaled(est, targets=acc.meets_tolerance(est.estimated_output_error))
     grid = refined_grid(t, c, est.output_slices, 1.0, uniform=uniform)
-    if smooth:
+    if local is None:
         return grid
     # the error's split, read at each interval's midpoint, with the oscillating steps halved
-    steps = np.diff(grid)
-    mid = 0.5 * (t[1:] + t[:-1])
-    h_err = steps[np.clip(np.searchsorted(grid, mid) - 1, 0, len(steps) - 1)]
-    return grid_from_steps(t, np.minimum(h_err, np.where(local, h / 2, h)))
+    return grid_from_steps(t, np.minimum(steps_at(t, grid), np.where(local, h / 2, h)))
 
 
 __all__ = ["next_grid"]

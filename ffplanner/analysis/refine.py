@@ -224,6 +224,12 @@ def grid_from_steps(t: np.ndarray, wanted: np.ndarray) -> np.ndarray:
     return new
 
 
+def steps_at(t: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """The step [s] of ``grid`` at the midpoint of each interval of ``t`` (N-1,)."""
+    mid = 0.5 * (t[1:] + t[:-1])
+    return np.diff(grid)[np.clip(np.searchsorted(grid, mid) - 1, 0, len(grid) - 2)]
+
+
 def zigzag(t: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Node-to-node oscillation of each control: ``|u_k − ū_k|`` (N-2, nu) with ``ū_k``
     the linear interpolant of ``u_{k−1}, u_{k+1}`` at ``t_k`` (non-uniform grids), and
