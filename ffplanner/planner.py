@@ -119,6 +119,9 @@ def plan(
     # the failed iterate
     coarser: tuple[Result, Estimate] | None = None
     halved_tried = False  # the coarser plan's grid with every step halved, after a failure
+    # an oscillating plan's grid with every step halved, for when the SQP fails on its
+    # partial halving (refine.oscillation_reach)
+    fallback: np.ndarray | None = None
     # consecutive levels whose controls oscillate: (nodes, largest zig-zag, h_max ω_max)
     oscillating: list[tuple[int, float, float]] = []
     failed: list[np.ndarray] = []  # the grids whose SQP failed
@@ -146,6 +149,9 @@ def plan(
             # whose controls zig-zag: a finer grid is the cure, as for a converged one
             _, osc = oscillations(result.t, result.u, list(model_system.actuated), accuracy.zigzag_limit)
             new_t = grid_from_steps(result.t, np.diff(result.t) / 2)
+            if fallback is not None and not (len(fallback) == nlp.N and np.allclose(fallback, result.t)):
+                new_t = fallback  # the flexible hub: 746 nodes failed, 793 converge
+            fallback = None
             fast = mode_step(advice, result.t) > RESOLVED
             if (
                 accuracy.refine
@@ -241,13 +247,17 @@ def plan(
                 oscillating.append((nlp.N, max(zigzags), mode_step(advice, result.t)))
             else:
                 oscillating.clear()
-            new_t = next_grid(result.t, result.u, est, accuracy, nlp.options.scheme.rho_inf)
+            hz = problem.reference.horizon
+            new_t = next_grid(
+                result.t, result.u, est, accuracy, nlp.options.scheme.rho_inf, hz.pre + hz.motion
+            )
             persistent = persistent_oscillation(oscillating, nlp.options.scheme.rho_inf, accuracy.max_nodes)
             why = persistent or cap_reason(accuracy, len(levels), len(new_t), elapsed)
             if not est.oscillations and accuracy.meets_tolerance(est.estimated_output_error):
                 why = pursuit.record(accuracy, result, est, elapsed) or why
             if why is None:
                 previous = (result.t, est) if est.oscillations else None
+                fallback = grid_from_steps(result.t, np.diff(result.t) / 2) if est.oscillations else None
                 if not est.oscillations:
                     coarser, halved_tried = (result, est), False
                 problem = problem.with_grid(new_t)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from chain_factory import Chain, write_chain
-from factories import assert_pd_bars, midpoint_zigzag
+from factories import ROOT, assert_pd_bars, midpoint_zigzag
 
 import ffplanner
 
@@ -30,17 +30,27 @@ def test_default_plan_of_an_elastic_chain(tmp_path, chain):
     assert_pd_bars(result, task, ["tip"])
 
 
+# (task, the relative target): the 5-link chain (c = 40 N m/rad, d = 0.05 N m s/rad)
+# with the tolerance alone, and the shipped 7-link chain with its 0.3 m line's target
+NON_UNIFORM_PAYS = [
+    pytest.param(Chain(5, 40.0, 0.05), 0.0, id="chain5-tolerance"),
+    pytest.param(None, None, id="chain7"),
+]
+
+
 @pytest.mark.slow
-def test_non_uniform_refinement_needs_fewer_nodes_than_uniform(tmp_path):
-    """The acceptance bar, for the same tolerance, on a chain where it pays (5 links,
-    c = 40 N m/rad, d = 0.05 N m s/rad): both modes meet the tolerance smooth, the
-    non-uniform grid with at least 10 % fewer nodes. The figures, and the robots where
-    the two modes now tie, are in docs/accuracy.md. The tolerance alone (``rel_tol=0``):
-    with the 0.2 m line's target (2e-5 m) both modes go 100 → 199 (zig-zag 0.25) → 397,
-    and the fitted rates after the oscillating level leave no room to thin it out."""
+@pytest.mark.parametrize("chain, rel_tol", NON_UNIFORM_PAYS)
+def test_non_uniform_refinement_needs_fewer_nodes_than_uniform(tmp_path, chain, rel_tol):
+    """The acceptance bar, for the same tolerance: both modes meet it smooth, the
+    non-uniform grid with at least 10 % fewer nodes. The chains' first levels zig-zag
+    from the pre-actuation into the motion; uniform refinement halves every step, the
+    non-uniform one the steps up to the end of the motion and leaves the post-actuation's
+    (the 7-link chain: 351 nodes against 399 when measured, 399 against 399 before; the
+    5-link chain 224 against 296; docs/accuracy.md)."""
     from dataclasses import replace
 
-    task = ffplanner.load_task(write_chain(tmp_path, Chain(5, 40.0, 0.05))).override(rel_tol=0)
+    path = write_chain(tmp_path, chain) if chain else ROOT / "robots" / "chain7_elastic" / "task.yaml"
+    task = ffplanner.load_task(path).override(rel_tol=rel_tol)
     plans = {}
     for mode in ("non-uniform", "uniform"):
         plans[mode] = ffplanner.plan(replace(task, accuracy=replace(task.accuracy, refinement=mode)))
@@ -58,8 +68,6 @@ def test_a_fine_given_grid_reaches_the_optimum_of_a_coarser_one():
     steps do not resolve its fastest zero-dynamics mode, so the planner starts it from
     the plan on every second node (itself started so). The optimum agrees with the
     800-node one, as two grids of a convergent scheme must, and starts near rest."""
-    from factories import ROOT
-
     task = ffplanner.load_task(ROOT / "robots" / "chain7_elastic" / "task.yaml").override(tol=0)
     fine = ffplanner.plan(task.override(nodes=1600))
     ref = ffplanner.plan(task.override(nodes=800))

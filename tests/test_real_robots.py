@@ -46,10 +46,10 @@ def test_kinova_feedforward_works_under_pd_and_the_estimate_is_honest(kinova):
 
 def test_kinova_non_uniform_refinement_needs_fewer_nodes_than_uniform(kinova):
     """The acceptance bar on the issue's Kinova: the idle wrist zig-zags on the first 10
-    of the 80 nodes (the start transient), so those steps are halved where they are and
-    the rest split by the estimate; uniform refinement halves every step (317 nodes).
-    Both meet the tolerance smooth, the non-uniform grid with at least 10 % fewer nodes
-    (257 when measured; docs/accuracy.md)."""
+    of the 80 nodes (the start transient), so the steps from there to the end of the
+    motion are halved and the post-actuation keeps its own; uniform refinement halves
+    every step (317 nodes). Both meet the tolerance smooth, the non-uniform grid with at
+    least 10 % fewer nodes (246 when measured; docs/accuracy.md)."""
     from dataclasses import replace
 
     task, fine = kinova

@@ -10,8 +10,10 @@ from ffplanner.analysis.accuracy import BURST_LIMIT, oscillations
 from ffplanner.analysis.refine import (
     ORDER,
     OSCILLATION_GLOBAL,
+    OSCILLATION_MARGIN,
     fitted_rates,
     oscillating_intervals,
+    oscillation_reach,
     predicted_error,
     refined_grid,
 )
@@ -102,3 +104,23 @@ def test_a_start_zigzag_is_halved_where_it_is_and_a_long_one_everywhere():
     assert local.mean() <= OSCILLATION_GLOBAL
     assert oscillating_intervals(t, u, [1], 0.15).all()
     assert oscillating_intervals(t, u, [], 0.15).all()
+
+
+def test_a_long_zigzag_is_halved_up_to_the_end_of_the_motion():
+    """A zig-zag on nodes 20 … 60 of 120 (over a quarter of the horizon) marks every
+    interval for :func:`oscillating_intervals`; its reach is every interval up to the end
+    of the motion (t = 1.2 s), before the zig-zag and past its end too, and leaves the
+    post-actuation after it alone. A zig-zag that outlasts the motion is marked to a
+    margin after its end; naming no control marks everything."""
+    t = np.linspace(0.0, 1.6, 120)
+    k = np.arange(120)
+    zig = np.where(k % 2, 1.0, -1.0)
+    u = (np.sin(np.pi * t / 1.6) + 0.5 * zig * ((k >= 20) & (k <= 60)))[:, None]
+    assert oscillating_intervals(t, u, [0], 0.15).all()
+    mid = 0.5 * (t[1:] + t[:-1])
+    reach = oscillation_reach(t, u, [0], 0.15, motion_end=1.2)
+    assert np.array_equal(reach, mid <= 1.2)
+    late = oscillation_reach(t, u, [0], 0.15, motion_end=0.3)
+    last = 61  # the last node whose neighbours still zig-zag is 60 or 61
+    assert late[: last + OSCILLATION_MARGIN].all() and not late[last + OSCILLATION_MARGIN + 2 :].any()
+    assert oscillation_reach(t, u, [], 0.15, motion_end=1.2).all()

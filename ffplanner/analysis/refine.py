@@ -49,7 +49,8 @@ BURST_EDGE = 16
 # an oscillation is halved where |u_k − ū_k| exceeds this fraction of what the zig-zag
 # test allows (or of the control's largest deviation, for a burst), on a margin of the
 # span's own length (at least OSCILLATION_MARGIN intervals) either side; where that is
-# over OSCILLATION_GLOBAL of the intervals, every step is halved (oscillating_intervals)
+# over OSCILLATION_GLOBAL of the intervals, up to the end of the motion or of the
+# oscillation (oscillating_intervals, oscillation_reach)
 OSCILLATION_FRACTION = 0.5
 OSCILLATION_MARGIN = 3
 OSCILLATION_GLOBAL = 0.25
@@ -242,31 +243,63 @@ def zigzag(t: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return dev, np.percentile(dev, 95, axis=0) / scale
 
 
-def oscillating_intervals(t: np.ndarray, u: np.ndarray, controls: list[int], limit: float) -> np.ndarray:
-    """The intervals (N-1,) bool where the controls ``controls`` (column indices of ``u``)
-    oscillate: the span from the first to the last node whose ``|u_k − ū_k|`` is above
-    OSCILLATION_FRACTION of ``limit · max |u|`` (the zig-zag test's scale) or of the
-    control's largest deviation (a burst), widened either side by its own length (at
-    least OSCILLATION_MARGIN intervals: the transient fades below the level before it
-    ends). Every interval when that is over OSCILLATION_GLOBAL of them: an oscillation
-    along the horizon (the UR5's idle wrist, its noise at nodes 1 … 267 of 269) is
-    halved everywhere."""
-    n_int = len(t) - 1
-    if len(t) < 3 or not controls:
-        return np.ones(n_int, dtype=bool)
+def oscillation_nodes(t: np.ndarray, u: np.ndarray, controls: list[int], limit: float) -> np.ndarray:
+    """The inner nodes (sorted) where a control of ``controls`` (column indices of ``u``)
+    oscillates: ``|u_k − ū_k|`` above OSCILLATION_FRACTION of ``limit · max |u|`` (the
+    zig-zag test's scale) or of the control's largest deviation (a burst)."""
+    if len(t) < 3:
+        return np.zeros(0, dtype=np.int64)
     dev, _ = zigzag(t, u)
-    nodes = []
+    nodes = [np.zeros(0, dtype=np.int64)]
     for i in controls:
         d = dev[:, i]
         level = OSCILLATION_FRACTION * min(limit * float(np.abs(u[:, i]).max()), float(d.max(initial=0.0)))
-        nodes.extend((np.flatnonzero(d > level) + 1).tolist())  # inner node k: intervals k − 1, k
-    if not nodes:
+        nodes.append(np.flatnonzero(d > level) + 1)  # inner node k: intervals k − 1, k
+    return np.unique(np.concatenate(nodes))
+
+
+def oscillating_intervals(t: np.ndarray, u: np.ndarray, controls: list[int], limit: float) -> np.ndarray:
+    """The intervals (N-1,) bool where the controls ``controls`` (column indices of ``u``)
+    oscillate: the span from the first to the last node of :func:`oscillation_nodes`,
+    widened either side by its own length (at least OSCILLATION_MARGIN intervals: the
+    transient fades below the level before it ends). Every interval when that is over
+    OSCILLATION_GLOBAL of them: an oscillation along the horizon (the UR5's idle wrist,
+    its noise at nodes 1 … 267 of 269), for :func:`oscillation_reach` to place."""
+    n_int = len(t) - 1
+    nodes = oscillation_nodes(t, u, controls, limit)
+    if not nodes.size:
         return np.ones(n_int, dtype=bool)
     mask = np.zeros(n_int, dtype=bool)
-    margin = max(OSCILLATION_MARGIN, max(nodes) - min(nodes))
-    mask[max(min(nodes) - 1 - margin, 0) : min(max(nodes) + 1 + margin, n_int)] = True
+    margin = max(OSCILLATION_MARGIN, int(nodes[-1] - nodes[0]))
+    mask[max(int(nodes[0]) - 1 - margin, 0) : min(int(nodes[-1]) + 1 + margin, n_int)] = True
     if mask.mean() > OSCILLATION_GLOBAL:
         return np.ones(n_int, dtype=bool)
+    return mask
+
+
+def oscillation_reach(
+    t: np.ndarray, u: np.ndarray, controls: list[int], limit: float, motion_end: float
+) -> np.ndarray:
+    """The intervals (N-1,) bool an oscillation over much of the horizon needs finer: all
+    up to the end of the motion ``motion_end`` [s], or up to OSCILLATION_MARGIN intervals
+    after the last node of :func:`oscillation_nodes` if that is later; every interval
+    when no node oscillates.
+
+    The pre-actuation and the motion are where the path drives the zero dynamics, whose
+    unstable part the bounded inverse solves backwards in time; the post-actuation after
+    the motion and the oscillation only carries the decaying response and keeps its
+    steps. Halving only from the oscillation's start on was not enough: the flexible
+    hub's 397-node plan zig-zags from t = 0.48 s to 1.73 s, and the SQP failed on that
+    grid (655 nodes) and converged on this one (746; every step halved: 793;
+    docs/accuracy.md, "Oscillating plans")."""
+    n_int = len(t) - 1
+    nodes = oscillation_nodes(t, u, controls, limit)
+    if not nodes.size:
+        return np.ones(n_int, dtype=bool)
+    hi = min(int(nodes[-1]) + 1 + OSCILLATION_MARGIN, n_int)
+    mask = np.zeros(n_int, dtype=bool)
+    mask[:hi] = True
+    mask |= 0.5 * (t[1:] + t[:-1]) <= motion_end
     return mask
 
 
