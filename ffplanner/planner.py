@@ -157,6 +157,7 @@ def plan(
                 accuracy.refine
                 and (osc or fast)
                 and result.status in _RETRY
+                and pursuit.best is None  # a level for the targets that fails ends the pursuit
                 and cap_reason(accuracy, len(levels), len(new_t), time.perf_counter() - t_start) is None
             ):
                 cause = (

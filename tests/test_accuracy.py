@@ -373,3 +373,37 @@ def test_a_failed_non_uniform_level_falls_back_to_the_uniform_refinement(monkeyp
     assert levels[3].nodes == 2 * before - 1 and levels[3].status == "converged"
     assert max(r.accuracy.estimated_output_error.values()) <= task.accuracy.tolerance
     assert np.all(midpoint_zigzag(r.u) <= 0.15)
+
+
+@pytest.mark.slow  # four refinement levels: about a second
+def test_a_failed_level_for_the_targets_ends_the_pursuit(monkeypatch):
+    """A level that refines for the relative target and whose SQP fails, its controls
+    zig-zagging, ends the refinement with the best plan within the tolerance (converged,
+    the target noted) instead of halving the failed grid again. Injected on the double
+    pendulum (60 → 97 → 118 meets the tolerance → 471 for its 5e-6 m target): the fourth
+    solve is reported ``line_search_failed`` with a zig-zag on its control. A random
+    8-link chain (c = 18.6 N m/rad, d = 0.0065 N m s/rad) spent 88 s on three such halvings
+    (642, 1287, 2576 nodes, all failed) before returning its 348-node plan."""
+    from ffplanner import planner
+
+    task = ffplanner.load_task(ROOT / "robots" / "double_pendulum_elastic" / "task.yaml")
+    solve_level = planner._solve_level
+    calls = []
+
+    def failing_fourth(*args, **kwargs):
+        result, nlp, x = solve_level(*args, **kwargs)
+        calls.append(nlp.N)
+        if len(calls) == 4:
+            result.status = ffplanner.Status.LINE_SEARCH_FAILED
+            zig = np.where(np.arange(len(result.t)) % 2, 1.0, -1.0)
+            result.u = result.u + np.abs(result.u).max() * zig[:, None]
+        return result, nlp, x
+
+    monkeypatch.setattr(planner, "_solve_level", failing_fourth)
+    r = ffplanner.plan(task)
+    levels = r.accuracy.levels
+    assert len(calls) == 4, calls  # no finer grid after the failed one
+    assert r.converged, (r.status, r.accuracy.reason)
+    assert levels[-1].status == "line_search_failed" and levels[-1].nodes == calls[3]
+    assert len(r.t) == calls[2] and str(calls[3]) in r.accuracy.reason
+    assert max(r.accuracy.estimated_output_error.values()) <= task.accuracy.tolerance
