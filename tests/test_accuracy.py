@@ -340,6 +340,29 @@ def test_a_burst_where_the_quintic_law_jerks_points_to_the_septic_law():
     assert time_law_note([at_start], septic, t) == ""
 
 
+def _fail_solve(monkeypatch, which: int, zigzag: bool = False) -> list[int]:
+    """Report the planner's ``which``-th solve (1-based) as ``line_search_failed`` (its
+    controls given a zig-zag of their own size with ``zigzag``); returns the list the
+    node count of every solve is appended to."""
+    from ffplanner import planner
+
+    solve_level = planner._solve_level
+    calls: list[int] = []
+
+    def failing(*args, **kwargs):
+        result, nlp, x = solve_level(*args, **kwargs)
+        calls.append(nlp.N)
+        if len(calls) == which:
+            result.status = ffplanner.Status.LINE_SEARCH_FAILED
+            if zigzag:
+                zig = np.where(np.arange(len(result.t)) % 2, 1.0, -1.0)
+                result.u = result.u + np.abs(result.u).max() * zig[:, None]
+        return result, nlp, x
+
+    monkeypatch.setattr(planner, "_solve_level", failing)
+    return calls
+
+
 @pytest.mark.slow  # three refinement levels and a fallback: over a second
 def test_a_failed_non_uniform_level_falls_back_to_the_uniform_refinement(monkeypatch):
     """A refined level whose SQP fails on a grid that resolves the fast modes, after a
@@ -351,20 +374,8 @@ def test_a_failed_non_uniform_level_falls_back_to_the_uniform_refinement(monkeyp
     halved only where it is, that case goes 116 → 196 → 267 and every level converges,
     so here the failure is injected: the serial task (100 → 397 → 692) with its third
     solve reported as ``line_search_failed``."""
-    from ffplanner import planner
-
     task = ffplanner.load_task(SERIAL_TASK)  # default refinement: 100 → 397 → 692
-    solve_level = planner._solve_level
-    calls = []
-
-    def failing_third(*args, **kwargs):
-        result, nlp, x = solve_level(*args, **kwargs)
-        calls.append(nlp.N)
-        if len(calls) == 3:
-            result.status = ffplanner.Status.LINE_SEARCH_FAILED
-        return result, nlp, x
-
-    monkeypatch.setattr(planner, "_solve_level", failing_third)
+    calls = _fail_solve(monkeypatch, 3)
     r = ffplanner.plan(task)
     levels = r.accuracy.levels
     assert r.converged, (r.status, r.accuracy.reason)
@@ -384,22 +395,8 @@ def test_a_failed_level_for_the_targets_ends_the_pursuit(monkeypatch):
     solve is reported ``line_search_failed`` with a zig-zag on its control. A random
     8-link chain (c = 18.6 N m/rad, d = 0.0065 N m s/rad) spent 88 s on three such halvings
     (642, 1287, 2576 nodes, all failed) before returning its 348-node plan."""
-    from ffplanner import planner
-
     task = ffplanner.load_task(ROOT / "robots" / "double_pendulum_elastic" / "task.yaml")
-    solve_level = planner._solve_level
-    calls = []
-
-    def failing_fourth(*args, **kwargs):
-        result, nlp, x = solve_level(*args, **kwargs)
-        calls.append(nlp.N)
-        if len(calls) == 4:
-            result.status = ffplanner.Status.LINE_SEARCH_FAILED
-            zig = np.where(np.arange(len(result.t)) % 2, 1.0, -1.0)
-            result.u = result.u + np.abs(result.u).max() * zig[:, None]
-        return result, nlp, x
-
-    monkeypatch.setattr(planner, "_solve_level", failing_fourth)
+    calls = _fail_solve(monkeypatch, 4, zigzag=True)
     r = ffplanner.plan(task)
     levels = r.accuracy.levels
     assert len(calls) == 4, calls  # no finer grid after the failed one
