@@ -10,7 +10,7 @@ import numpy as np
 
 from ffplanner.analysis.accuracy import AccuracyOptions, Estimate, Level, estimate, oscillations, report
 from ffplanner.analysis.next_grid import next_grid
-from ffplanner.analysis.refine import MIN_SPLIT, fitted_rates, grid_from_steps, refined_grid, steps_at
+from ffplanner.analysis.refine import MIN_SPLIT, fitted_rates, halved, refined_grid, steps_at
 from ffplanner.analysis.refine_reasons import (
     RESOLVED,
     cap_reason,
@@ -119,9 +119,9 @@ def plan(
     # the failed iterate
     coarser: tuple[Result, Estimate] | None = None
     halved_tried = False  # the coarser plan's grid with every step halved, after a failure
-    # an oscillating plan's grid with every step halved, for when the SQP fails on its
-    # partial halving (refine.oscillation_reach)
-    fallback: np.ndarray | None = None
+    # the grid of the oscillating plan the level came from: halved everywhere when the
+    # SQP fails on its partial halving (refine.oscillation_reach)
+    oscillating_t: np.ndarray | None = None
     # consecutive levels whose controls oscillate: (nodes, largest zig-zag, h_max ω_max)
     oscillating: list[tuple[int, float, float]] = []
     failed: list[np.ndarray] = []  # the grids whose SQP failed
@@ -148,10 +148,11 @@ def plan(
             # on a grid too coarse for the fast modes the SQP can stall on an artefact
             # whose controls zig-zag: a finer grid is the cure, as for a converged one
             _, osc = oscillations(result.t, result.u, list(model_system.actuated), accuracy.zigzag_limit)
-            new_t = grid_from_steps(result.t, np.diff(result.t) / 2)
-            if fallback is not None and not (len(fallback) == nlp.N and np.allclose(fallback, result.t)):
-                new_t = fallback  # the flexible hub: 746 nodes failed, 793 converge
-            fallback = None
+            # after an oscillating plan's partial halving: all its steps (hub: 746 failed, 793 did not)
+            new_t = halved(result.t if oscillating_t is None else oscillating_t)
+            if _same_grid(new_t, result.t):
+                new_t = halved(result.t)
+            oscillating_t = None
             fast = mode_step(advice, result.t) > RESOLVED
             if (
                 accuracy.refine
@@ -196,10 +197,10 @@ def plan(
                 kept.timings["refinement_time_s"] = time.perf_counter() - t_start
                 return kept
             kept, kept_est = coarser
-            halved = grid_from_steps(kept.t, np.diff(kept.t) / 2)
-            same = len(halved) == nlp.N and np.allclose(halved, result.t)
+            kept_halved = halved(kept.t)
+            same = _same_grid(kept_halved, result.t)
             elapsed = time.perf_counter() - t_start
-            if not (halved_tried or same or cap_reason(accuracy, len(levels), len(halved), elapsed)):
+            if not (halved_tried or same or cap_reason(accuracy, len(levels), len(kept_halved), elapsed)):
                 # a grid the SQP fails on: the uniform refinement of the plan that
                 # converged, warm from it (a UR5 with rest at both ends: the non-uniform
                 # 304 nodes fail, the uniform 461 converge warm in 3 iterations)
@@ -209,10 +210,10 @@ def plan(
                     nlp.N,
                     result.status.value,
                     len(kept.t),
-                    len(halved),
+                    len(kept_halved),
                 )
                 halved_tried = True
-                problem = problem.with_grid(halved)
+                problem = problem.with_grid(kept_halved)
                 warm = replace(WarmStart.from_result(kept), advice=horizon)  # warned once
                 continue
             why_kept = failed_level_reason(
@@ -258,7 +259,7 @@ def plan(
                 why = pursuit.record(accuracy, result, est, elapsed) or why
             if why is None:
                 previous = (result.t, est) if est.oscillations else None
-                fallback = grid_from_steps(result.t, np.diff(result.t) / 2) if est.oscillations else None
+                oscillating_t = result.t if est.oscillations else None
                 if not est.oscillations:
                     coarser, halved_tried = (result, est), False
                 problem = problem.with_grid(new_t)
@@ -486,6 +487,11 @@ def _optimized(
             args = (acc, system, levels, nodes_initial, previous, budget, failed)
             return _optimized(problem, options, solver, callback, level_callback, nlp2, x2, cand, est2, *args)
     return result, est
+
+
+def _same_grid(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether the node times ``a`` and ``b`` [s] are the same grid."""
+    return len(a) == len(b) and bool(np.allclose(a, b))
 
 
 def _nowhere_finer(t: np.ndarray, tf: np.ndarray) -> bool:

@@ -87,10 +87,11 @@ def test_a_burst_oscillates_and_the_start_mode_does_not():
     assert "burst" in osc[0].describe(0.15)
 
 
-def test_a_start_zigzag_is_halved_where_it_is_and_a_long_one_everywhere():
+def test_a_start_zigzag_is_marked_where_it_is_and_a_long_one_whole():
     """A zig-zag on the first 8 of 120 nodes (a start transient) marks those intervals
     and as many again after them, nothing else; the same zig-zag over a third of the
-    horizon marks every interval, as does a call that names no control."""
+    horizon marks every interval (for :func:`oscillation_reach` to place), as does a call
+    that names no control."""
     t = np.linspace(0.0, 1.6, 120)
     smooth = np.sin(np.pi * t / 1.6)
     zig = np.where(np.arange(120) % 2, 1.0, -1.0)

@@ -8,6 +8,7 @@ import numpy as np
 from ffplanner.analysis.accuracy import AccuracyOptions, Estimate
 from ffplanner.analysis.refine import (
     grid_from_steps,
+    halved,
     oscillating_intervals,
     oscillation_reach,
     refined_grid,
@@ -42,7 +43,7 @@ def next_grid(
     h = np.diff(t)
     uniform = acc.refinement == "uniform"
     if est.unbounded or (est.oscillations and (uniform or rho_inf >= 1.0)):
-        return grid_from_steps(t, h / 2)
+        return halved(t)
     local = None
     if est.oscillations:
         names = list(est.zigzag)

@@ -225,6 +225,11 @@ def grid_from_steps(t: np.ndarray, wanted: np.ndarray) -> np.ndarray:
     return new
 
 
+def halved(t: np.ndarray) -> np.ndarray:
+    """The grid ``t`` [s] with every step halved (2N − 1 nodes on a uniform one)."""
+    return grid_from_steps(t, np.diff(t) / 2)
+
+
 def steps_at(t: np.ndarray, grid: np.ndarray) -> np.ndarray:
     """The step [s] of ``grid`` at the midpoint of each interval of ``t`` (N-1,)."""
     mid = 0.5 * (t[1:] + t[:-1])
