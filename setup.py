@@ -38,7 +38,7 @@ def _native() -> list[Extension]:
             ],
             library_dirs=[str(prefix / "lib")],
             libraries=["pinocchio_default", BOOST_PYTHON, "eigenpy"],
-            extra_compile_args=["-std=c++17", "-O2", "-Wno-deprecated-declarations"],
+            extra_compile_args=["-std=c++17", "-O3", "-Wno-deprecated-declarations"],
             language="c++",
             optional=True,
         )

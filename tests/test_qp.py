@@ -287,7 +287,7 @@ def test_wide_bands_factorize_by_lapack_on_one_blas_thread(tmp_path):
     """Many DOF per node (the flexible link, 8 segments): the basis and the KKT band LU
     run LAPACK's blocked code, under a one-thread BLAS limit, and agree with SuperLU."""
     from ffplanner.model.flexible import write_flexible_link
-    from ffplanner.solvers.qp import band_threads
+    from ffplanner.solvers.band_lu import band_threads
 
     task = ffplanner.load_task(write_flexible_link(tmp_path, 8, nodes=20)).override(tol=0)
     nlp = build(task.problem, task.transcription)

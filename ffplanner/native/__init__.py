@@ -114,3 +114,28 @@ def aba(model: pin.Model, data: pin.Data, Q: np.ndarray, V: np.ndarray, TAU: np.
     acc = np.empty_like(V)
     EXTENSION.aba(model, data, Q, V, TAU, acc)
     return acc
+
+
+def band_lu(ab: np.ndarray, kl: int, ku: int, piv: np.ndarray, ext: np.ndarray) -> int:
+    """LAPACK's unblocked band LU with partial pivoting (``dgbtf2``) in place on ``ab``
+    (LAPACK's band storage, ``2 kl + ku + 1`` rows, float64, Fortran order), skipping the
+    zeros inside the band; ``piv`` (int64, n) gets the 0-based pivot rows, ``ext``
+    (int64, 2 n) the columns' extents for :func:`band_solve`. Returns LAPACK's ``info``
+    (0, or ``j + 1`` when column ``j`` has no nonzero pivot)."""
+    if EXTENSION is None:
+        raise RuntimeError(f"the compiled kernels are not available: {UNAVAILABLE}")
+    if not (ab.dtype == np.float64 and ab.flags.f_contiguous and piv.dtype == ext.dtype == np.int64):
+        raise ValueError("band_lu: ab must be float64 in Fortran order, piv and ext int64")
+    return int(EXTENSION.band_lu(ab, int(kl), int(ku), piv, ext))
+
+
+def band_solve(
+    lub: np.ndarray, kl: int, ku: int, piv: np.ndarray, ext: np.ndarray, b: np.ndarray, trans: bool = False
+) -> None:
+    """``b ← A⁻¹ b`` (``A⁻ᵀ b`` with ``trans``) in place, with the factors, pivots and
+    extents of :func:`band_lu`; ``b`` float64 (n, k) in Fortran order."""
+    if EXTENSION is None:
+        raise RuntimeError(f"the compiled kernels are not available: {UNAVAILABLE}")
+    if not (b.dtype == np.float64 and b.ndim == 2 and b.flags.f_contiguous):
+        raise ValueError("band_solve: b must be float64 (n, k) in Fortran order")
+    EXTENSION.band_solve(lub, int(kl), int(ku), piv, ext, b, bool(trans))

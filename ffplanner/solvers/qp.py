@@ -22,17 +22,15 @@ from __future__ import annotations
 
 import logging
 import time
-from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 import proxsuite
-import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
-from ffplanner.solvers.threads import one_blas_thread
+from ffplanner.solvers import band_lu
 
 #: the backend names (built by :mod:`ffplanner.solvers.backends`)
 BACKENDS = ("auto", "proxsuite", "kkt", "basis", "nullspace")
@@ -51,27 +49,12 @@ BASIS_BAND_WIDE = 48
 #: fill stays inside the band too but needs no band storage
 BAND_BYTES = 256 * 2**20
 
-#: half-bands from which LAPACK's band LU runs blocked, on BLAS-3 kernels that OpenBLAS
-#: threads (NB = 32 in the reference LAPACK that OpenBLAS builds)
-_BLOCKED = 32
-
 
 def band_fits(kl: int, ku: int, size: int) -> bool:
     """Whether a ``size``-square band matrix with half-bands ``kl``, ``ku`` goes to
     LAPACK's band LU. On one thread it beats SuperLU on these matrices at every band
     measured (half-bands 16 … 233, docs/qp-basis.md), so only its storage limits it."""
     return (2 * kl + ku + 1) * size * 8 <= BAND_BYTES
-
-
-def band_threads(kl: int, ku: int) -> AbstractContextManager:
-    """A context for LAPACK band LUs and solves: the BLAS on one thread when the band is
-    wide enough for the blocked code. OpenBLAS's threads on a shared machine made the
-    blocked band LU ten times slower (docs/qp-basis.md), and the band LU's panels are
-    too narrow to gain from a second thread. (The SQP runs on one BLAS thread anyway,
-    :mod:`ffplanner.solvers.threads`; this covers backends called on their own.)"""
-    if max(kl, ku) < _BLOCKED:
-        return nullcontext()
-    return one_blas_thread()
 
 
 class QPBackend(Protocol):
@@ -338,18 +321,10 @@ class KKTQP:
         flat[self.pos] = data
         if delta:
             flat[self.inv[: self.n] * self.ldab + (self.kl + self.ku)] += delta
-        kl, ku = self.kl, self.ku
-        with band_threads(kl, ku):
-            lub, piv, info = sla.lapack.dgbtrf(ab, kl, ku, overwrite_ab=True)
-        if info != 0:
+        lu = band_lu.factor(ab, self.kl, self.ku)
+        if lu is None:
             return None
-
-        def solve_p(r: np.ndarray) -> np.ndarray:
-            with band_threads(kl, ku):
-                x, inf = sla.lapack.dgbtrs(lub, kl, ku, r, piv)
-            return x
-
-        return solve_p
+        return lambda r: lu.solve(np.array(r, dtype=float, order="F"))
 
     def _factor_splu(self, data: np.ndarray, delta: float = 0.0):
         size = self.n + self.m

@@ -47,8 +47,10 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
+from ffplanner.solvers import band_lu
+from ffplanner.solvers.band_lu import band_threads
 from ffplanner.solvers.basis_cache import BASIS_CACHE, Basis, BasisCache
-from ffplanner.solvers.qp import BASIS_BAND_WIDE, KKTQP, QPSolution, band_fits, band_threads, canonical_csc
+from ffplanner.solvers.qp import BASIS_BAND_WIDE, KKTQP, QPSolution, band_fits, canonical_csc
 from ffplanner.solvers.qp_reduced import inertia_shift, pivot_rows, solve_reduced
 
 _log = logging.getLogger(__name__)
@@ -317,20 +319,11 @@ class BasisQP:
         assert B is not None and ab is not None
         ab.fill(0.0)
         ab.ravel(order="F")[B.pos_b] = values
-        kl, ku = B.kl, B.ku
-        with band_threads(kl, ku):
-            lub, piv, info = sla.lapack.dgbtrf(ab, kl, ku, overwrite_ab=True)
-        if info != 0:
-            _log.debug("basis LU singular (info %d)", info)
+        lu = band_lu.factor(ab, B.kl, B.ku)
+        if lu is None:
+            _log.debug("basis LU singular")
             return None
-        trs = sla.lapack.dgbtrs
-        flip = int(B.transposed)
-
-        def solve(v: np.ndarray, trans: int = 0) -> np.ndarray:
-            with band_threads(kl, ku):
-                return trs(lub, kl, ku, v, piv, trans=trans ^ flip, overwrite_b=True)[0]
-
-        return solve, lambda v: solve(v, 1)
+        return lu.solver(flip=B.transposed)
 
     def _same_pattern(self, A: sp.csc_matrix) -> bool:
         if self._sig is None:
