@@ -59,7 +59,7 @@ def test_the_compiled_factors_are_lapacks(n, kl, ku, density):
 def test_the_compiled_solves_agree_with_a_dense_solve(trans, k):
     n, kl, ku = 500, 16, 22
     A, ab = _band(n, kl, ku, 0.2, seed=k)
-    lu = band_lu.factor(ab, kl, ku)
+    lu = band_lu.BandFactorizer(kl, ku).factor(ab)
     assert lu is not None and lu.ext is not None  # the compiled kernel factorized it
     rng = np.random.default_rng(7)
     rhs = rng.standard_normal((n, k)) if k > 1 else rng.standard_normal(n)
@@ -69,14 +69,37 @@ def test_the_compiled_solves_agree_with_a_dense_solve(trans, k):
     assert np.allclose(x, np.linalg.solve(M, rhs), rtol=1e-9, atol=1e-9 * np.abs(x).max())
 
 
-def test_wide_bands_stay_with_lapack_and_agree():
+def test_wide_bands_go_to_lapack_when_the_factors_fill_the_band():
     n, kl, ku = 300, band_lu.BLOCKED + 8, 40
     A, ab = _band(n, kl, ku, 0.5, seed=3)
-    lu = band_lu.factor(ab, kl, ku)
-    assert lu is not None and lu.ext is None
+    lus = band_lu.BandFactorizer(kl, ku)
+    first = lus.factor(ab.copy(order="F"))
+    assert first is not None and first.ext is not None  # tried first
+    assert first.work_fraction() > band_lu.WORK_FRACTION
+    second = lus.factor(ab.copy(order="F"))
+    assert second is not None and second.ext is None  # LAPACK's from then on
     rhs = np.random.default_rng(1).standard_normal((n, 3))
+    for lu in (first, second):
+        assert np.allclose(A @ lu.solve(rhs.copy()), rhs, atol=1e-9)
+        assert np.allclose(A.T @ lu.solve(rhs.copy(), True), rhs, atol=1e-9)
+
+
+def test_wide_bands_stay_compiled_while_the_factors_stay_sparse():
+    # nonzeros within 4 of the diagonal in a band declared 40 wide (as the flexible
+    # link's bases: their factors fill a quarter of the band)
+    n, kl, ku = 300, band_lu.BLOCKED + 8, 40
+    A, ab = _band(n, 4, 4, 1.0, seed=4)
+    wide = np.zeros((2 * kl + ku + 1, n), order="F")
+    for j in range(n):
+        for i in range(max(0, j - ku), min(n, j + kl + 1)):
+            wide[kl + ku + i - j, j] = A[i, j]
+    lus = band_lu.BandFactorizer(kl, ku)
+    for _ in range(2):
+        lu = lus.factor(wide.copy(order="F"))
+        assert lu is not None and lu.ext is not None
+        assert lu.work_fraction() < band_lu.WORK_FRACTION
+    rhs = np.random.default_rng(2).standard_normal(n)
     assert np.allclose(A @ lu.solve(rhs.copy()), rhs, atol=1e-9)
-    assert np.allclose(A.T @ lu.solve(rhs.copy(), True), rhs, atol=1e-9)
 
 
 def test_a_singular_band_is_reported():
@@ -88,7 +111,7 @@ def test_a_singular_band_is_reported():
     info = native.band_lu(ab.copy(order="F"), kl, ku, piv, ext)
     _, _, info_l = sla.lapack.dgbtrf(ab.copy(order="F"), kl, ku)
     assert info == info_l == 21
-    assert band_lu.factor(ab.copy(order="F"), kl, ku) is None
+    assert band_lu.BandFactorizer(kl, ku).factor(ab.copy(order="F")) is None
 
 
 def test_bad_arrays_are_refused():

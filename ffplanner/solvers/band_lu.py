@@ -5,10 +5,10 @@ On a band narrower than LAPACK's block size (a lower half-band under 32) ``gbtrf
 its unblocked code, which calls the BLAS four times per column; on the serial task's
 basis (1892 unknowns, half-bands 16 / 22) those calls cost more than the arithmetic.
 The compiled kernel is the same algorithm (the same pivots, factors equal to rounding,
-``tests/test_band_lu.py``) without them: 2.6 times faster there, and its solve of one
-right-hand side 1.5 to 1.8 times faster (docs/performance.md). Wider bands, and
-several right-hand sides at once, stay with LAPACK, whose blocked code and multi-column
-solves win there.
+``tests/test_band_lu.py``) without them, and it skips the zeros inside the band, which
+the QPs' bases keep in their factors too: there it is 2.7 times faster, its solves 2 to
+3 times (docs/performance.md). On wide bands LAPACK's blocked code wins when the factors
+fill the band, so :class:`BandFactorizer` watches the fill.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ Solve = Callable[[np.ndarray], np.ndarray]
 
 #: half-bands from which LAPACK's band LU runs blocked, on BLAS-3 kernels that OpenBLAS
 #: threads (NB = 32 in the reference LAPACK that OpenBLAS builds); below it the compiled
-#: kernel factorizes
+#: kernel always factorizes
 BLOCKED = 32
 
 
@@ -43,9 +43,12 @@ def band_threads(kl: int, ku: int) -> AbstractContextManager:
     return one_blas_thread()
 
 
-def compiled(kl: int) -> bool:
-    """Whether a band with lower half-band ``kl`` is factorized by the compiled kernel."""
-    return native.available() and kl < BLOCKED
+#: the compiled kernel keeps factorizing a band of half-band ``kl >= BLOCKED`` while the
+#: work of its last factorization, as a fraction of the full band's (the extents of the
+#: factors' columns against ``kl`` and ``kl + ku``), is under this: LAPACK's blocked code
+#: ran 2.4 times faster than the kernel on dense bands (half-bands 133 / 160), the kernel
+#: 4 times faster on the flexible link's bases, whose factors fill a quarter of the band
+WORK_FRACTION = 0.4
 
 
 @dataclass(frozen=True)
@@ -82,19 +85,47 @@ class BandLU:
         (``flip``) or of the factorized matrix itself."""
         return (lambda v: self.solve(v, flip)), (lambda v: self.solve(v, not flip))
 
+    def work_fraction(self) -> float:
+        """The compiled factors' extents as a fraction of the full band's: the mean
+        number of L multipliers over ``kl`` times the mean U column over ``kl + ku``
+        (1 for LAPACK's factors, which fill the band)."""
+        if self.ext is None:
+            return 1.0
+        n = self.lub.shape[1]
+        e = self.ext.reshape(n, 2)
+        lower = float(e[:, 0].mean()) / max(self.kl, 1)
+        upper = float((np.arange(n) - e[:, 1]).mean()) / max(self.kl + self.ku, 1)
+        return lower * upper
 
-def factor(ab: np.ndarray, kl: int, ku: int) -> BandLU | None:
-    """The LU of the band matrix in ``ab`` (LAPACK's band storage, ``2 kl + ku + 1`` rows,
-    Fortran order; overwritten), or ``None`` when it is singular."""
-    if compiled(kl):
-        n = ab.shape[1]
-        piv = np.empty(n, dtype=np.int64)
-        ext = np.empty(2 * n, dtype=np.int64)
-        if native.band_lu(ab, kl, ku, piv, ext) != 0:
+
+class BandFactorizer:
+    """LU factorizations of band matrices of one pattern, by the faster kernel.
+
+    Narrow bands (``kl < BLOCKED``) always go to the compiled kernel; wider ones go to it
+    first and stay while its factors stay sparse (:data:`WORK_FRACTION`), else to
+    LAPACK's blocked ``gbtrf``. Without the extension, always LAPACK.
+    """
+
+    def __init__(self, kl: int, ku: int) -> None:
+        self.kl, self.ku = kl, ku
+        self.compiled = native.available()
+
+    def factor(self, ab: np.ndarray) -> BandLU | None:
+        """The LU of the band matrix in ``ab`` (LAPACK's band storage, ``2 kl + ku + 1``
+        rows, Fortran order; overwritten), or ``None`` when it is singular."""
+        kl, ku = self.kl, self.ku
+        if self.compiled:
+            n = ab.shape[1]
+            piv = np.empty(n, dtype=np.int64)
+            ext = np.empty(2 * n, dtype=np.int64)
+            if native.band_lu(ab, kl, ku, piv, ext) != 0:
+                return None
+            lu = BandLU(ab, piv, kl, ku, ext)
+            if kl >= BLOCKED:
+                self.compiled = lu.work_fraction() < WORK_FRACTION
+            return lu
+        with band_threads(kl, ku):
+            lub, piv, info = sla.lapack.dgbtrf(ab, kl, ku, overwrite_ab=True)
+        if info != 0:
             return None
-        return BandLU(ab, piv, kl, ku, ext)
-    with band_threads(kl, ku):
-        lub, piv, info = sla.lapack.dgbtrf(ab, kl, ku, overwrite_ab=True)
-    if info != 0:
-        return None
-    return BandLU(lub, piv, kl, ku)
+        return BandLU(lub, piv, kl, ku)

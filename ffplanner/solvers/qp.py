@@ -211,6 +211,7 @@ class KKTQP:
         kl = int(max(d.max(initial=0), 0))
         ku = int(max(-d.min(initial=0), 0))
         self.kl, self.ku = kl, ku
+        self._lu = band_lu.BandFactorizer(kl, ku)
         self.ldab = 2 * kl + ku + 1
         self.use_band = self.banded and band_fits(kl, ku, size)
         if self.use_band:
@@ -321,7 +322,7 @@ class KKTQP:
         flat[self.pos] = data
         if delta:
             flat[self.inv[: self.n] * self.ldab + (self.kl + self.ku)] += delta
-        lu = band_lu.factor(ab, self.kl, self.ku)
+        lu = self._lu.factor(ab)
         if lu is None:
             return None
         return lambda r: lu.solve(np.array(r, dtype=float, order="F"))

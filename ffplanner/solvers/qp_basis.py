@@ -115,6 +115,7 @@ class BasisQP:
         self._key: bytes | None = None
         self._sig: tuple | None = None
         self._ab: np.ndarray | None = None
+        self._lu: band_lu.BandFactorizer | None = None
         self._last: _Reduction | None = None  # the last basis solve's factorization
         # the band order of the rows (by node) and each row's place in it
         self.rows = np.argsort(self.row_node, kind="stable")
@@ -310,16 +311,17 @@ class BasisQP:
         self.basis = basis
         self._wide = self._wide or max(basis.kl, basis.ku) > BASIS_BAND_WIDE  # (a cached one too)
         self._ab = np.zeros((basis.ldab, self.m), order="F")
+        self._lu = band_lu.BandFactorizer(basis.kl, basis.ku)
         self._sig = (A.indptr.copy(), A.indices.copy())
 
     def _factor(self, values: np.ndarray):
         """Band LU of ``A_B`` from its values; ``(solve, solve_transposed)`` or ``None``."""
         B = self.basis
         ab = self._ab
-        assert B is not None and ab is not None
+        assert B is not None and ab is not None and self._lu is not None
         ab.fill(0.0)
         ab.ravel(order="F")[B.pos_b] = values
-        lu = band_lu.factor(ab, B.kl, B.ku)
+        lu = self._lu.factor(ab)
         if lu is None:
             _log.debug("basis LU singular")
             return None
