@@ -1,4 +1,4 @@
-"""Build of the optional compiled node loop (ffplanner/native/nodes.cpp); everything else
+"""Build of the optional compiled node loop and QP kernels (ffplanner/native/*.cpp); everything else
 is in pyproject.toml. The extension is compiled against the ``pin`` wheel that pip puts
 into the build environment (pyproject.toml, [build-system]); without it, or without a
 C++ compiler, the package installs without the extension and runs its Python loops."""
@@ -26,7 +26,7 @@ def _native() -> list[Extension]:
     return [
         Extension(
             "ffplanner.native.nodes_ext",
-            ["ffplanner/native/nodes.cpp"],
+            ["ffplanner/native/nodes.cpp", "ffplanner/native/band.cpp", "ffplanner/native/basis.cpp"],
             include_dirs=[str(prefix / "include"), str(prefix / "include" / "eigen3"), numpy.get_include()],
             define_macros=[
                 ("PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", None),
@@ -34,6 +34,8 @@ def _native() -> list[Extension]:
                 ("BOOST_MPL_LIMIT_VECTOR_SIZE", "30"),
                 ("BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", None),
                 ("BOOST_FUSION_INVOKE_MAX_ARITY", "12"),
+                # the basis QP kernels take up to 22 arrays (ffplanner/native/basis.cpp)
+                ("BOOST_PYTHON_MAX_ARITY", "24"),
                 ("FFP_PINOCCHIO_VERSION", version),
             ],
             library_dirs=[str(prefix / "lib")],

@@ -9,7 +9,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.linalg as sla
+from factories import ROOT, given_grid_task
 
+import ffplanner
 from ffplanner import native
 from ffplanner.solvers import band_lu
 
@@ -123,3 +125,44 @@ def test_bad_arrays_are_refused():
         native.band_lu(ab, kl, ku, piv, ext)
     with pytest.raises(ValueError, match="2 kl"):
         native.band_lu(np.zeros((3, n), order="F"), kl, ku, piv, ext)
+
+
+def _captured_qps(task, monkeypatch) -> list[tuple]:
+    """The QPs ``(H, g, A, b)`` the basis backend solves while planning ``task``."""
+    from ffplanner.solvers import qp_basis
+
+    qps: list[tuple] = []
+    solve = qp_basis.BasisQP.solve
+
+    def spy(self, H, g, A, b, *args, **kwargs):
+        qps.append((H.copy(), g.copy(), A.copy(), b.copy()))
+        return solve(self, H, g, A, b, *args, **kwargs)
+
+    with monkeypatch.context() as m:
+        m.setattr(qp_basis.BasisQP, "solve", spy)
+        ffplanner.plan(task)
+    return qps
+
+
+@pytest.mark.parametrize("robot", ["serial_cart", "kinova_elastic"])
+def test_the_compiled_basis_step_is_the_python_one(robot, monkeypatch):
+    # the same QPs, each solved by a backend on the compiled kernels and by one on
+    # LAPACK's factors and the Python path, from the same basis
+    from ffplanner.solvers.basis_cache import BasisCache
+    from ffplanner.solvers.qp_basis import BasisQP
+
+    task = given_grid_task(ROOT / "robots" / robot / "task.yaml")
+    qps = _captured_qps(task, monkeypatch)
+    nlp = ffplanner.build(task.problem, task.transcription)
+    assert len(qps) >= 3
+    cache = BasisCache()
+    compiled = BasisQP(nlp.var_node, nlp.row_node, cache=cache)
+    python = BasisQP(nlp.var_node, nlp.row_node, cache=cache, compiled=False)
+    for k, (H, g, A, b) in enumerate(qps):
+        ref, sol = python.solve(H, g, A, b), compiled.solve(H, g, A, b)
+        assert sol.status == ref.status == "solved"
+        scale = max(1.0, np.abs(ref.d).max())
+        assert np.abs(sol.d - ref.d).max() <= 1e-9 * scale, k
+        assert np.abs(sol.y - ref.y).max() <= 1e-8 * max(1.0, np.abs(ref.y).max()), k
+    assert python.compiled_solves == 0
+    assert compiled.compiled_solves == compiled.basis_solves >= len(qps) - 1

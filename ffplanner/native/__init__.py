@@ -139,3 +139,20 @@ def band_solve(
     if not (b.dtype == np.float64 and b.ndim == 2 and b.flags.f_contiguous):
         raise ValueError("band_solve: b must be float64 (n, k) in Fortran order")
     EXTENSION.band_solve(lub, int(kl), int(ku), piv, ext, b, bool(trans))
+
+
+def basis_reduce(*args) -> None:
+    """The basis QP's reduction in one call (``basis.cpp``; arguments as there, all arrays
+    float64 or int64): ``Z = [−A_B⁻¹ A_F; I]``, ``Hr = Zᵀ H Z`` and ``A_B⁻¹ b`` into the
+    last three arrays. Called through :mod:`ffplanner.solvers.basis_kernels`."""
+    if EXTENSION is None:
+        raise RuntimeError(f"the compiled kernels are not available: {UNAVAILABLE}")
+    EXTENSION.basis_reduce(*args)
+
+
+def basis_apply(*args) -> int:
+    """The basis QP's step and multipliers in one call (``basis.cpp``): 0, or 1 when the
+    reduced system stays singular. Called through :mod:`ffplanner.solvers.basis_kernels`."""
+    if EXTENSION is None:
+        raise RuntimeError(f"the compiled kernels are not available: {UNAVAILABLE}")
+    return int(EXTENSION.basis_apply(*args))

@@ -10,6 +10,8 @@
 #include <pinocchio/algorithm/rnea-derivatives.hpp>
 #include <pinocchio/spatial.hpp>
 
+#include "kernels.hpp"
+
 #include <eigenpy/eigenpy.hpp>
 #include <boost/python.hpp>
 
@@ -23,8 +25,8 @@
 #define FFP_STR(x) FFP_STR2(x)
 
 namespace bp = boost::python;
-using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-using IdxVec = Eigen::Matrix<long, Eigen::Dynamic, 1>;
+using ffp::IdxVec;
+using ffp::RowMat;
 
 namespace {
 
@@ -170,175 +172,6 @@ void aba(const pinocchio::Model &model, pinocchio::Data &data, const Eigen::Ref<
   }
 }
 
-// LAPACK's unblocked band LU with partial pivoting (dgbtf2, what dgbtrf runs for kl < 32),
-// in place on AB (ldab, n) in LAPACK's band storage (A(i, j) at AB(kl + ku + i - j, j),
-// ldab >= 2 kl + ku + 1): the same pivots and factors, without a BLAS call per column
-// (the calls cost more than the arithmetic on these bands), and skipping the zeros inside
-// the band (the QPs' bases are 80 % zeros there). IPIV (n,) gets the 0-based pivot rows,
-// EXT (2 n,) each column's extent for band_solve: EXT[2 j] the number of L multipliers up
-// to the last nonzero one, EXT[2 j + 1] the row of the first nonzero of U's column j.
-// Returns 0, or j + 1 when column j has no nonzero pivot (LAPACK's info).
-long band_lu(Eigen::Ref<Eigen::MatrixXd> AB, long kl, long ku, Eigen::Ref<IdxVec> IPIV,
-             Eigen::Ref<IdxVec> EXT) {
-  const long n = AB.cols(), ldab = AB.outerStride(), kv = kl + ku;
-  if (kl < 0 || ku < 0 || AB.rows() < 2 * kl + ku + 1)
-    throw std::invalid_argument("band_lu: AB has " + std::to_string(AB.rows()) +
-                                " rows, expected at least 2 kl + ku + 1");
-  if (IPIV.size() != n || EXT.size() != 2 * n)
-    throw std::invalid_argument("band_lu: IPIV (n,) and EXT (2 n,) expected");
-  double *ab = AB.data();
-  long info = 0, ju = 0;
-  for (long j = 0; j < n; ++j) {
-    if (j + kv < n) std::fill(ab + (j + kv) * ldab, ab + (j + kv) * ldab + kl, 0.0);  // fill-in
-    long km = std::min(kl, n - 1 - j);
-    double *cj = ab + j * ldab + kv;  // cj[p] = A(j + p, j)
-    long jp = 0;
-    double best = std::abs(cj[0]);
-    for (long p = 1; p <= km; ++p)
-      if (std::abs(cj[p]) > best) best = std::abs(cj[p]), jp = p;
-    IPIV[j] = j + jp;
-    if (cj[jp] == 0.0) {
-      if (!info) info = j + 1;
-      EXT[2 * j] = 0;
-      continue;
-    }
-    ju = std::max(ju, std::min(j + ku + jp, n - 1));
-    if (jp)
-      for (long c = j; c <= ju; ++c) std::swap(ab[c * ldab + kv + j - c], ab[c * ldab + kv + j - c + jp]);
-    while (km > 0 && cj[km] == 0.0) --km;  // the multipliers up to the last nonzero
-    EXT[2 * j] = km;
-    if (km > 0) {
-      const double r = 1.0 / cj[0];
-      for (long p = 1; p <= km; ++p) cj[p] *= r;
-      for (long c = j + 1; c <= ju; ++c) {
-        double *col = ab + c * ldab + kv + j - c;  // col[p] = A(j + p, c)
-        const double f = col[0];
-        if (f != 0.0)
-          for (long p = 1; p <= km; ++p) col[p] -= cj[p] * f;
-      }
-    }
-  }
-  for (long j = 0; j < n; ++j) {  // U's columns: rows j - kv ... j, the first nonzero
-    const double *col = ab + j * ldab + kv - j;  // col[i] = U(i, j)
-    long i = std::max(0L, j - kv);
-    while (i < j && col[i] == 0.0) ++i;
-    EXT[2 * j + 1] = i;
-  }
-  return info;
-}
-
-// The solves of band_solve for X (n, k) row-major, all k right-hand sides per row.
-void band_solve_rows(const double *ab, long ldab, long n, long kv, const long *ipiv,
-                     const long *ext, double *X, long k, bool trans) {
-  auto row = [&](long i) { return X + i * k; };
-  auto swap_rows = [&](long a, long b) {
-    if (a != b) std::swap_ranges(row(a), row(a) + k, row(b));
-  };
-  if (!trans) {
-    for (long j = 0; j + 1 < n; ++j) {  // L
-      swap_rows(ipiv[j], j);
-      const double *cj = ab + j * ldab + kv, *xj = row(j);
-      for (long p = 1, lm = ext[2 * j]; p <= lm; ++p) {
-        const double f = cj[p];
-        if (f == 0.0) continue;
-        double *xp = row(j + p);
-        for (long c = 0; c < k; ++c) xp[c] -= f * xj[c];
-      }
-    }
-    for (long j = n - 1; j >= 0; --j) {  // U
-      const double *col = ab + j * ldab + kv - j;
-      double *xj = row(j);
-      const double r = 1.0 / col[j];
-      for (long c = 0; c < k; ++c) xj[c] *= r;
-      for (long i = ext[2 * j + 1]; i < j; ++i) {
-        const double f = col[i];
-        if (f == 0.0) continue;
-        double *xi = row(i);
-        for (long c = 0; c < k; ++c) xi[c] -= f * xj[c];
-      }
-    }
-  } else {
-    for (long j = 0; j < n; ++j) {  // U^T
-      const double *col = ab + j * ldab + kv - j;
-      double *xj = row(j);
-      for (long i = ext[2 * j + 1]; i < j; ++i) {
-        const double f = col[i];
-        if (f == 0.0) continue;
-        const double *xi = row(i);
-        for (long c = 0; c < k; ++c) xj[c] -= f * xi[c];
-      }
-      const double r = 1.0 / col[j];
-      for (long c = 0; c < k; ++c) xj[c] *= r;
-    }
-    for (long j = n - 2; j >= 0; --j) {  // L^T
-      const double *cj = ab + j * ldab + kv;
-      double *xj = row(j);
-      for (long p = 1, lm = ext[2 * j]; p <= lm; ++p) {
-        const double f = cj[p];
-        if (f == 0.0) continue;
-        const double *xp = row(j + p);
-        for (long c = 0; c < k; ++c) xj[c] -= f * xp[c];
-      }
-      swap_rows(ipiv[j], j);
-    }
-  }
-}
-
-// Solves A X = B (trans false) or A^T X = B with the factors and extents of band_lu, in
-// place on B (n, nrhs), one right-hand side after the other (contiguous loops).
-void band_solve(const Eigen::Ref<const Eigen::MatrixXd> &AB, long kl, long ku,
-                const Eigen::Ref<const IdxVec> &IPIV, const Eigen::Ref<const IdxVec> &EXT,
-                Eigen::Ref<Eigen::MatrixXd> B, bool trans) {
-  const long n = AB.cols(), ldab = AB.outerStride(), kv = kl + ku;
-  if (kl < 0 || ku < 0 || AB.rows() < 2 * kl + ku + 1 || IPIV.size() != n ||
-      EXT.size() != 2 * n || B.rows() != n)
-    throw std::invalid_argument(
-        "band_solve: AB (2 kl + ku + 1, n), IPIV (n,), EXT (2 n,), B (n, k) expected");
-  const double *ab = AB.data();
-  const long *ipiv = IPIV.data(), *ext = EXT.data();
-  if (B.cols() > 1) {
-    // several right-hand sides: row by row, all of them at once (the inner loops over the
-    // right-hand sides are contiguous and vectorize; one pass over the factors)
-    RowMat X = B;
-    band_solve_rows(ab, ldab, n, kv, ipiv, ext, X.data(), X.cols(), trans);
-    B = X;
-    return;
-  }
-  for (Eigen::Index k = 0; k < B.cols(); ++k) {
-    double *b = B.col(k).data();
-    if (!trans) {
-      for (long j = 0; j + 1 < n; ++j) {  // L
-        const long l = ipiv[j], lm = ext[2 * j];
-        if (l != j) std::swap(b[l], b[j]);
-        const double *cj = ab + j * ldab + kv, x = b[j];
-        if (x != 0.0)
-          for (long p = 1; p <= lm; ++p) b[j + p] -= cj[p] * x;
-      }
-      for (long j = n - 1; j >= 0; --j) {  // U
-        const double *col = ab + j * ldab + kv - j;  // col[i] = U(i, j)
-        const double x = (b[j] /= col[j]);
-        if (x != 0.0)
-          for (long i = ext[2 * j + 1]; i < j; ++i) b[i] -= col[i] * x;
-      }
-    } else {
-      for (long j = 0; j < n; ++j) {  // U^T
-        const double *col = ab + j * ldab + kv - j;
-        double s = b[j];
-        for (long i = ext[2 * j + 1]; i < j; ++i) s -= col[i] * b[i];
-        b[j] = s / col[j];
-      }
-      for (long j = n - 2; j >= 0; --j) {  // L^T
-        const long l = ipiv[j], lm = ext[2 * j];
-        const double *cj = ab + j * ldab + kv;
-        double s = b[j];
-        for (long p = 1; p <= lm; ++p) s -= cj[p] * b[j + p];
-        b[j] = s;
-        if (l != j) std::swap(b[l], b[j]);
-      }
-    }
-  }
-}
-
 }  // namespace
 
 BOOST_PYTHON_MODULE(nodes_ext) {
@@ -348,6 +181,8 @@ BOOST_PYTHON_MODULE(nodes_ext) {
   bp::def("evaluate_nodes", &evaluate_nodes,
           "RNEA derivatives, torques and world-frame outputs with their Jacobians at every node.");
   bp::def("aba", &aba, "The forward dynamics (ABA) of every row.");
-  bp::def("band_lu", &band_lu, "LAPACK's unblocked band LU with partial pivoting, in place.");
-  bp::def("band_solve", &band_solve, "Solves with the band LU's factors, in place.");
+  bp::def("band_lu", &ffp::band_lu, "LAPACK's unblocked band LU with partial pivoting, in place.");
+  bp::def("band_solve", &ffp::band_solve, "Solves with the band LU's factors, in place.");
+  bp::def("basis_reduce", &ffp::basis_reduce, "The basis QP's null-space basis Z and reduced Hessian.");
+  bp::def("basis_apply", &ffp::basis_apply, "The basis QP's step and multipliers, with residuals.");
 }

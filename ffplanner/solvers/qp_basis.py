@@ -47,8 +47,8 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-from ffplanner.solvers import band_lu
-from ffplanner.solvers.band_lu import band_threads
+from ffplanner.solvers import band_lu, basis_kernels
+from ffplanner.solvers.band_lu import BandLU, band_threads
 from ffplanner.solvers.basis_cache import BASIS_CACHE, Basis, BasisCache
 from ffplanner.solvers.qp import BASIS_BAND_WIDE, KKTQP, QPSolution, band_fits, canonical_csc
 from ffplanner.solvers.qp_reduced import inertia_shift, pivot_rows, solve_reduced
@@ -67,6 +67,7 @@ class _Reduction:
     a_data: np.ndarray
     h_shape: tuple[bytes, bytes]
     h_data: np.ndarray
+    lu: BandLU  # of A_B, or of A_Bᵀ when the basis is transposed
     solve_b: Callable[[np.ndarray], np.ndarray]
     solve_bt: Callable[[np.ndarray], np.ndarray]
     Z: np.ndarray
@@ -86,10 +87,13 @@ class BasisQP:
         seed: seed of the random vectors that span the null space.
         cache: where the first QP looks for a basis picked before for the same pattern
             (and where new picks go); ``None``: pick afresh.
+        compiled: use the compiled band LU and, on its factors, the compiled reduction and
+            step (:mod:`ffplanner.solvers.basis_kernels`) when the extension is built.
 
     Attributes:
         free: indices of the free unknowns (``None`` until picked).
-        kkt_solves, basis_solves: how many QPs each path solved (diagnostics).
+        kkt_solves, basis_solves: how many QPs each path solved (diagnostics);
+            compiled_solves: how many of the basis solves ran in compiled code.
         cached_pick: the first QP took its basis from the cache.
     """
 
@@ -101,6 +105,7 @@ class BasisQP:
         residual_tol: float = 1e-10,
         seed: int = 0,
         cache: BasisCache | None = BASIS_CACHE,
+        compiled: bool = True,
     ) -> None:
         self.kkt = KKTQP(var_node, row_node)
         self.var_node = np.asarray(var_node)
@@ -116,13 +121,17 @@ class BasisQP:
         self._sig: tuple | None = None
         self._ab: np.ndarray | None = None
         self._lu: band_lu.BandFactorizer | None = None
+        self._h_index = basis_kernels.IndexCache()  # int64 patterns for the compiled path
+        self._a_index = basis_kernels.IndexCache()
         self._last: _Reduction | None = None  # the last basis solve's factorization
         # the band order of the rows (by node) and each row's place in it
         self.rows = np.argsort(self.row_node, kind="stable")
         self._row_pos = np.empty(self.m, dtype=np.int64)
         self._row_pos[self.rows] = np.arange(self.m)
+        self.compiled = compiled
         self.kkt_solves = 0
         self.basis_solves = 0
+        self.compiled_solves = 0
         self.cached_pick = False
         self._bad_picks = 0
         self._wide = False  # a half-band over BASIS_BAND_WIDE: one pick only
@@ -311,11 +320,11 @@ class BasisQP:
         self.basis = basis
         self._wide = self._wide or max(basis.kl, basis.ku) > BASIS_BAND_WIDE  # (a cached one too)
         self._ab = np.zeros((basis.ldab, self.m), order="F")
-        self._lu = band_lu.BandFactorizer(basis.kl, basis.ku)
+        self._lu = band_lu.BandFactorizer(basis.kl, basis.ku, self.compiled)
         self._sig = (A.indptr.copy(), A.indices.copy())
 
     def _factor(self, values: np.ndarray):
-        """Band LU of ``A_B`` from its values; ``(solve, solve_transposed)`` or ``None``."""
+        """Band LU of ``A_B`` (``A_Bᵀ`` for a transposed basis) from its values, or ``None``."""
         B = self.basis
         ab = self._ab
         assert B is not None and ab is not None and self._lu is not None
@@ -325,7 +334,7 @@ class BasisQP:
         if lu is None:
             _log.debug("basis LU singular")
             return None
-        return lu.solver(flip=B.transposed)
+        return lu
 
     def _same_pattern(self, A: sp.csc_matrix) -> bool:
         if self._sig is None:
@@ -349,24 +358,17 @@ class BasisQP:
             and np.array_equal(last.h_data, H.data)
         ):
             return last, None
-        n, m, r = self.n, self.m, len(B.free)
+        n = self.n
         data = A.data
-        factor = self._factor(data[B.sel_b])
-        if factor is None:
+        lu = self._factor(data[B.sel_b])
+        if lu is None:
             return None
-        solve_b, solve_bt = factor
-        cols, free = B.cols, B.free
-        # d = d_p + Z w;  Z = [−A_B⁻¹ A_F; I], d_p = [A_B⁻¹ b; 0]: r + 1 right-hand sides
-        rhs = np.zeros((m, r + 1), order="F")
-        rhs[:, 0] = b[self.rows]
-        rhs.ravel(order="F")[B.pos_f] = data[B.sel_f]
-        X = solve_b(rhs)
-        Z = np.zeros((n, r))
-        Z[cols] = X[:, 1:]
-        Z *= -1.0
-        Z[free, np.arange(r)] = 1.0
-        Hr = Z.T @ (H @ Z)
-        Hr = 0.5 * (Hr + Hr.T)
+        solve_b, solve_bt = lu.solver(flip=B.transposed)
+        if lu.ext is not None and not inertia_correction:  # the same arithmetic, compiled
+            got = basis_kernels.reduce(lu, B.transposed, B, A, b, H, self.rows, self._h_index)
+        else:
+            got = basis_kernels.reduce_python(solve_b, B, A, b, H, self.rows)
+        Z, Hr, xb = got.Z, got.Hr, got.xb
         delta = inertia_shift(Hr, Z, inertia_tol) if inertia_correction else 0.0
         Hs = H
         if delta:
@@ -378,6 +380,7 @@ class BasisQP:
             data.copy(),
             (H.indptr.tobytes(), H.indices.tobytes()),
             H.data.copy(),
+            lu,
             solve_b,
             solve_bt,
             Z,
@@ -385,7 +388,7 @@ class BasisQP:
             Hs,
             delta,
         )
-        return red, X[:, 0]
+        return red, xb
 
     def _solve_basis(
         self, H, g, A, b, inertia_correction: bool = False, inertia_tol: float = 0.0
@@ -401,6 +404,16 @@ class BasisQP:
         solve_b, solve_bt, Z, Hr, delta = red.solve_b, red.solve_bt, red.Z, red.Hr, red.delta
         H = red.H
         rows, cols = self.rows, B.cols
+        if red.lu.ext is not None and not red.inertia[0]:
+            st = basis_kernels.step(
+                red.lu, B.transposed, Z, Hr, H, A, g, b, rows, cols, xb0, self._h_index, self._a_index
+            )
+            if st is None or not np.isfinite(st.residual) or st.residual > self.residual_tol * st.scale:
+                _log.debug("basis QP (compiled) failed its residual check: redone by the KKT LU")
+                return None
+            self._last = red
+            self.compiled_solves += 1
+            return QPSolution(st.d, st.y, np.zeros(0), "solved", 1, 0.0)
         AT = A.T  # CSR view, one per solve
 
         def particular(bv: np.ndarray, xb: np.ndarray | None = None) -> np.ndarray:
