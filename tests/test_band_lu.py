@@ -81,7 +81,9 @@ def test_wide_bands_go_to_lapack_when_the_factors_fill_the_band():
     second = lus.factor(ab.copy(order="F"))
     assert second is not None and second.ext is None  # LAPACK's from then on
     rhs = np.random.default_rng(1).standard_normal((n, 3))
-    for lu in (first, second):
+    kkt = band_lu.BandFactorizer(kl, ku, wide=False).factor(ab.copy(order="F"))
+    assert kkt is not None and kkt.ext is None  # the KKT LU's wide bands: LAPACK's
+    for lu in (first, second, kkt):
         assert np.allclose(A @ lu.solve(rhs.copy()), rhs, atol=1e-9)
         assert np.allclose(A.T @ lu.solve(rhs.copy(), True), rhs, atol=1e-9)
 

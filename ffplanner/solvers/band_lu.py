@@ -104,12 +104,12 @@ class BandFactorizer:
     Narrow bands (``kl < BLOCKED``) always go to the compiled kernel; wider ones go to it
     first and stay while its factors stay sparse (:data:`WORK_FRACTION`), else to
     LAPACK's blocked ``gbtrf``. Without the extension, or with ``compiled=False``,
-    always LAPACK.
+    always LAPACK; with ``wide=False`` the wide bands always go to LAPACK.
     """
 
-    def __init__(self, kl: int, ku: int, compiled: bool = True) -> None:
+    def __init__(self, kl: int, ku: int, compiled: bool = True, wide: bool = True) -> None:
         self.kl, self.ku = kl, ku
-        self.compiled = compiled and native.available()
+        self.compiled = compiled and native.available() and (wide or kl < BLOCKED)
 
     def factor(self, ab: np.ndarray) -> BandLU | None:
         """The LU of the band matrix in ``ab`` (LAPACK's band storage, ``2 kl + ku + 1``

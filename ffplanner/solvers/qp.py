@@ -211,7 +211,11 @@ class KKTQP:
         kl = int(max(d.max(initial=0), 0))
         ku = int(max(-d.min(initial=0), 0))
         self.kl, self.ku = kl, ku
-        self._lu = band_lu.BandFactorizer(kl, ku)
+        # wide KKT bands stay with LAPACK: the compiled kernel's rounding there flipped the
+        # 7-link chain's 797-node solve with rho_inf = 1 from converged to a failed line
+        # search (the KKT LU picks the basis, so its rounding steers the whole SQP); the
+        # basis QPs on wide bands keep the kernel (the flexible link, docs/performance.md)
+        self._lu = band_lu.BandFactorizer(kl, ku, wide=False)
         self.ldab = 2 * kl + ku + 1
         self.use_band = self.banded and band_fits(kl, ku, size)
         if self.use_band:
