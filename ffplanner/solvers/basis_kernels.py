@@ -60,6 +60,12 @@ class IndexCache:
         return self._arrays
 
 
+def _factors(lu: BandLU, flip: bool) -> tuple:
+    """The factor arguments of the compiled calls: LAPACK's band storage, the half-bands,
+    the pivots, the extents and whether the transpose of ``A_B`` was factorized."""
+    return lu.lub, lu.kl, lu.ku, lu.piv, lu.ext, flip
+
+
 def _f64(v: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(v, dtype=np.float64)
 
@@ -83,12 +89,7 @@ def reduce(
     xb = np.empty(m)
     hp, hi = h_index.get(H)
     native.basis_reduce(
-        lu.lub,
-        lu.kl,
-        lu.ku,
-        lu.piv,
-        lu.ext,
-        flip,
+        *_factors(lu, flip),
         _f64(A.data),
         basis.sel_f,
         basis.pos_f,
@@ -154,12 +155,7 @@ def step(
     hp, hi = h_index.get(H)
     ap, ai = a_index.get(A)
     status = native.basis_apply(
-        lu.lub,
-        lu.kl,
-        lu.ku,
-        lu.piv,
-        lu.ext,
-        flip,
+        *_factors(lu, flip),
         Z,
         Hr,
         hp,
