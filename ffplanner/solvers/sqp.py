@@ -135,7 +135,7 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
 
     def acceptable(y_est, z_est) -> bool:
         sv = scales.violation(x, c, Jc, in_viol(x))
-        grad = g + Jc.T @ y_est + (C.T @ z_est if n_in else 0.0)
+        grad = g + scales.transposed_product(Jc, y_est) + (C.T @ z_est if n_in else 0.0)
         sq = float(np.max(np.abs(grad), initial=0.0)) / max(1.0, float(np.max(np.abs(g), initial=0.0)))
         out.scaled_constraint_violation, out.stationarity_qp = sv, sq
         _log.debug("acceptable test: scaled violation %.2e, stationarity %.2e", sv, sq)
@@ -247,7 +247,7 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
         probe = None
 
     while True:
-        grad_l = g + Jc.T @ y + (C.T @ z if n_in else 0.0)
+        grad_l = g + scales.transposed_product(Jc, y) + (C.T @ z if n_in else 0.0)
         stat = float(np.max(np.abs(grad_l))) / max(1.0, float(np.max(np.abs(g))))
         merit = f + rho * float(np.sum(np.abs(c)))
         rec = Iteration(it, nlp.objective(x, regularized=False), viol, stat, step, qp_iters, last_qp, merit)

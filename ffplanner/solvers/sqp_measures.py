@@ -28,6 +28,8 @@ class Scales:
 
     def __init__(self, nlp) -> None:
         self.n = nlp.n
+        empty = np.zeros(0, dtype=np.int64)
+        self._pattern: tuple[np.ndarray, np.ndarray, np.ndarray] = (empty, empty, empty)
         self.euclidean = nlp.n == nlp.n_store
         if not self.euclidean:
             self.N, self.nq, self.nv = nlp.N, nlp.nq, nlp.nv
@@ -45,7 +47,35 @@ class Scales:
 
     def row_scales(self, x: np.ndarray, J: sp.spmatrix) -> np.ndarray:
         """``s_i = max(1, Σ_j |∂c_i/∂x_j| |x_j|)`` per equality row, in the rows' units."""
-        return np.maximum(1.0, abs(J) @ self.magnitudes(x))
+        mags = self.magnitudes(x)
+        cols = self._columns(J)
+        if cols is None:
+            return np.maximum(1.0, abs(J) @ mags)
+        # one weighted count over the stored entries, in their order (the sums of a CSC
+        # product, without building |J|)
+        return np.maximum(1.0, np.bincount(J.indices, np.abs(J.data) * mags[cols], minlength=J.shape[0]))
+
+    def transposed_product(self, J: sp.spmatrix, y: np.ndarray) -> np.ndarray:
+        """``Jᵀ y`` (n,): for a CSC ``J`` one weighted count over its entries, where
+        ``J.T @ y`` builds a CSR matrix first (twice per SQP iteration, 46 µs each on the
+        serial task at N = 100, against about 15 µs)."""
+        cols = self._columns(J)
+        if cols is None:
+            return J.T @ y
+        return np.bincount(cols, J.data * y[J.indices], minlength=J.shape[1])
+
+    def _columns(self, J: sp.spmatrix) -> np.ndarray | None:
+        """The column of every stored entry of a CSC ``J`` (made once per pattern; the
+        SQP's Jacobians share their pattern's index arrays), or ``None`` for another
+        format."""
+        if not (sp.issparse(J) and J.format == "csc"):
+            return None
+        ptr, idx, cols = self._pattern
+        if J.indptr is not ptr or J.indices is not idx:
+            if not (np.array_equal(J.indptr, ptr) and np.array_equal(J.indices, idx)):
+                cols = np.repeat(np.arange(J.shape[1]), np.diff(J.indptr))
+            self._pattern = (J.indptr, J.indices, cols)
+        return cols
 
     def violation(self, x: np.ndarray, c: np.ndarray, J: sp.spmatrix, bound_violation: float = 0.0) -> float:
         """``max_i |c_i| / s_i`` (and the bound violation, absolute), dimensionless."""
