@@ -49,14 +49,17 @@ class IndexCache:
     per pattern."""
 
     def __init__(self) -> None:
-        self._key: tuple[bytes, bytes] | None = None
+        empty = np.zeros(0, np.int32)
+        self._src: tuple[np.ndarray, np.ndarray] = (empty, empty)  # the arrays copied
         self._arrays: tuple[np.ndarray, np.ndarray] = (np.zeros(0, np.int64), np.zeros(0, np.int64))
 
     def get(self, M: sp.csc_matrix) -> tuple[np.ndarray, np.ndarray]:
-        key = (M.indptr.tobytes(), M.indices.tobytes())
-        if key != self._key:
-            self._key = key
-            self._arrays = (M.indptr.astype(np.int64), M.indices.astype(np.int64))
+        ptr, idx = self._src
+        # the SQP's matrices share their pattern's index arrays: identity first
+        if M.indptr is not ptr or M.indices is not idx:
+            if not (np.array_equal(M.indptr, ptr) and np.array_equal(M.indices, idx)):
+                self._arrays = (M.indptr.astype(np.int64), M.indices.astype(np.int64))
+            self._src = (M.indptr, M.indices)
         return self._arrays
 
 

@@ -57,6 +57,7 @@ class Cost:
         # the last node that of the last interval
         self.reg_weight = np.append(hk, hk[-1])
         self.eps_u, self.eps_lam = eps_u, eps_lam
+        self._u_weights: dict[bool, np.ndarray] = {}
         # ε Σ h qdd²: coordinates without inertia have generalized-α modes nothing else
         # sees, and on lightly damped elastic chains the free initial and final states
         # along the fast zero-dynamics modes are nearly flat for the objective
@@ -79,9 +80,13 @@ class Cost:
         """Weights of ``u²`` per node (N, nu): the objective's, on nodes ``k < N`` (Eq. 11),
         plus the regularization ``ε h`` on every node (``u_N`` included, so no control
         is left without curvature)."""
-        W = self.node_weight[:, None] * self.wu[None, :]
-        if regularized:
-            W = W + self.reg_weight[:, None] * self.eps_u
+        W = self._u_weights.get(regularized)
+        if W is None:  # constant: made once each (read-only)
+            W = self.node_weight[:, None] * self.wu[None, :]
+            if regularized:
+                W = W + self.reg_weight[:, None] * self.eps_u
+            W.flags.writeable = False
+            self._u_weights[regularized] = W
         return W
 
     def value(self, z: dict[str, np.ndarray], regularized: bool = True) -> float:
