@@ -90,27 +90,32 @@ class Cost:
         return W
 
     def value(self, z: dict[str, np.ndarray], regularized: bool = True) -> float:
-        """``J`` [+ the regularization terms when ``regularized``]."""
-        e = self.displacement(z["q"])
-        w = self.reg_weight
-        reg = (
-            self.eps_lam * float(w @ np.sum(z["lam"] ** 2, axis=1))
-            + float(w @ (z["qdd"][:, self.qdd_reg] ** 2 @ self.eps_qdd))
-            if regularized
-            else 0.0
-        )
-        return (
-            float(self.node_weight @ ((e**2) @ self.wq) + np.sum(self.u_weights(regularized) * z["u"] ** 2))
-            + reg
-        )
+        """``J`` [+ the regularization terms when ``regularized``]. Terms without weight
+        or unknowns are skipped (the SQP calls this about ten times per solve, and on
+        most tasks only the controls are weighted)."""
+        # the terms summed as (q + u) + (λ + qdd): a skipped term is an exact zero, so the
+        # value is the full sum's to the last bit
+        q_term: float | np.ndarray = 0.0
+        if self.wq.any():
+            e = self.displacement(z["q"])
+            q_term = self.node_weight @ ((e**2) @ self.wq)
+        J = float(q_term + np.sum(self.u_weights(regularized) * z["u"] ** 2))
+        lam_term = qdd_term = 0.0
+        if regularized:
+            w = self.reg_weight
+            if z["lam"].size:
+                lam_term = self.eps_lam * float(w @ np.sum(z["lam"] ** 2, axis=1))
+            if len(self.qdd_reg):
+                qdd_term = float(w @ (z["qdd"][:, self.qdd_reg] ** 2 @ self.eps_qdd))
+        return J + (lam_term + qdd_term) if regularized else J + 0.0
 
     def gradient(self, z: dict[str, np.ndarray]) -> np.ndarray:
         """``∇f`` over the tangent unknowns, flat (n,)."""
         L = self.layout
         off = L.off
-        e = self.displacement(z["q"])
         G = np.zeros((L.N, L.nx))
-        G[:, : L.nv] = 2 * self.node_weight[:, None] * self.wq[None, :] * e
+        if self.wq.any():
+            G[:, : L.nv] = 2 * self.node_weight[:, None] * self.wq[None, :] * self.displacement(z["q"])
         G[:, off["u"] : off["ggl"]] = 2 * self.u_weights() * z["u"]
         if len(self.qdd_reg):  # ε_a Σ h qdd²
             G[:, off["qdd"] + self.qdd_reg] = (
