@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,9 +57,9 @@ _log = logging.getLogger(__name__)
 
 @dataclass
 class _Reduction:
-    """One basis solve's factorization of ``A_B`` (its solves), ``Z`` and reduced Hessian
-    ``Hr``, and the matrices they are for (the data of ``A`` and ``H``, the inertia
-    setting): a later QP with the same matrices reuses them."""
+    """One basis solve's factorization of ``A_B``, ``Z`` and reduced Hessian ``Hr``, and
+    the matrices they are for (the data of ``A`` and ``H``, the inertia setting): a later
+    QP with the same matrices reuses them."""
 
     basis: Basis
     inertia: tuple[bool, float]
@@ -68,8 +67,6 @@ class _Reduction:
     h_shape: tuple[bytes, bytes]
     h_data: np.ndarray
     lu: BandLU  # of A_B, or of A_Bᵀ when the basis is transposed
-    solve_b: Callable[[np.ndarray], np.ndarray]
-    solve_bt: Callable[[np.ndarray], np.ndarray]
     Z: np.ndarray
     Hr: np.ndarray
     H: sp.csc_matrix  # with the inertia shift δ I when one was needed
@@ -363,11 +360,10 @@ class BasisQP:
         lu = self._factor(data[B.sel_b])
         if lu is None:
             return None
-        solve_b, solve_bt = lu.solver(flip=B.transposed)
         if lu.ext is not None and not inertia_correction:  # the same arithmetic, compiled
             got = basis_kernels.reduce(lu, B.transposed, B, A, b, H, self.rows, self._h_index)
         else:
-            got = basis_kernels.reduce_python(solve_b, B, A, b, H, self.rows)
+            got = basis_kernels.reduce_python(lu.solver(flip=B.transposed)[0], B, A, b, H, self.rows)
         Z, Hr, xb = got.Z, got.Hr, got.xb
         delta = inertia_shift(Hr, Z, inertia_tol) if inertia_correction else 0.0
         Hs = H
@@ -381,8 +377,6 @@ class BasisQP:
             (H.indptr.tobytes(), H.indices.tobytes()),
             H.data.copy(),
             lu,
-            solve_b,
-            solve_bt,
             Z,
             Hr,
             Hs,
@@ -401,7 +395,7 @@ class BasisQP:
         if got is None:
             return None
         red, xb0 = got
-        solve_b, solve_bt, Z, Hr, delta = red.solve_b, red.solve_bt, red.Z, red.Hr, red.delta
+        Z, Hr, delta = red.Z, red.Hr, red.delta
         H = red.H
         rows, cols = self.rows, B.cols
         if red.lu.ext is not None and not red.inertia[0]:
@@ -414,6 +408,7 @@ class BasisQP:
             self._last = red
             self.compiled_solves += 1
             return QPSolution(st.d, st.y, np.zeros(0), "solved", 1, 0.0)
+        solve_b, solve_bt = red.lu.solver(flip=B.transposed)
         AT = A.T  # CSR view, one per solve
 
         def particular(bv: np.ndarray, xb: np.ndarray | None = None) -> np.ndarray:
@@ -485,5 +480,5 @@ class BasisQP:
         if last is None or self.basis is None:
             return None
         y = np.empty(self.m)
-        y[self.rows] = last.solve_bt(np.asarray(rhs)[self.basis.cols])
+        y[self.rows] = last.lu.solve(np.asarray(rhs)[self.basis.cols], trans=not self.basis.transposed)
         return y
