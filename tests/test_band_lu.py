@@ -168,3 +168,19 @@ def test_the_compiled_basis_step_is_the_python_one(robot, monkeypatch):
         assert np.abs(sol.y - ref.y).max() <= 1e-8 * max(1.0, np.abs(ref.y).max()), k
     assert python.compiled_solves == 0
     assert compiled.compiled_solves == compiled.basis_solves >= len(qps) - 1
+
+
+def test_a_pattern_cache_derives_once_per_pattern():
+    import scipy.sparse as sp
+
+    from ffplanner.solvers.pattern_cache import PatternCache
+
+    calls = []
+    cache = PatternCache(lambda M: calls.append(M.nnz) or M.nnz)
+    A = sp.random(30, 20, density=0.2, format="csc", random_state=1)
+    same = sp.csc_matrix((2 * A.data, A.indices, A.indptr), shape=A.shape)  # shared arrays
+    equal = sp.csc_matrix((A.data, A.indices.copy(), A.indptr.copy()), shape=A.shape)
+    other = sp.random(30, 20, density=0.3, format="csc", random_state=2)
+    assert [cache.get(M) for M in (A, same, equal)] == [A.nnz] * 3
+    assert calls == [A.nnz]  # new values, the same pattern: derived once
+    assert cache.get(other) == other.nnz and calls == [A.nnz, other.nnz]

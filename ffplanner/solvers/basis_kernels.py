@@ -23,6 +23,7 @@ import scipy.sparse as sp
 from ffplanner import native
 from ffplanner.solvers.band_lu import BandLU
 from ffplanner.solvers.basis_cache import Basis
+from ffplanner.solvers.pattern_cache import PatternCache
 
 
 @dataclass(frozen=True)
@@ -44,23 +45,13 @@ class Stepped:
     scale: float
 
 
-class IndexCache:
-    """int64 copies of a sparse matrix pattern's index arrays (SciPy keeps int32), made once
-    per pattern."""
+#: int64 copies of a pattern's ``indptr`` and ``indices`` (SciPy keeps int32)
+Int64Pattern = tuple[np.ndarray, np.ndarray]
 
-    def __init__(self) -> None:
-        empty = np.zeros(0, np.int32)
-        self._src: tuple[np.ndarray, np.ndarray] = (empty, empty)  # the arrays copied
-        self._arrays: tuple[np.ndarray, np.ndarray] = (np.zeros(0, np.int64), np.zeros(0, np.int64))
 
-    def get(self, M: sp.csc_matrix) -> tuple[np.ndarray, np.ndarray]:
-        ptr, idx = self._src
-        # the SQP's matrices share their pattern's index arrays: identity first
-        if M.indptr is not ptr or M.indices is not idx:
-            if not (np.array_equal(M.indptr, ptr) and np.array_equal(M.indices, idx)):
-                self._arrays = (M.indptr.astype(np.int64), M.indices.astype(np.int64))
-            self._src = (M.indptr, M.indices)
-        return self._arrays
+def index_cache() -> PatternCache[Int64Pattern]:
+    """A cache of the int64 index arrays the compiled calls take, made once per pattern."""
+    return PatternCache(lambda M: (M.indptr.astype(np.int64), M.indices.astype(np.int64)))
 
 
 def _factors(lu: BandLU, flip: bool) -> tuple:
@@ -81,7 +72,7 @@ def reduce(
     b: np.ndarray,
     H: sp.csc_matrix,
     rows: np.ndarray,
-    h_index: IndexCache,
+    h_index: PatternCache[Int64Pattern],
 ) -> Reduced:
     """The reduction of the QP with ``A``'s values, ``b`` and ``H`` on the factors ``lu``
     of ``A_B`` (of ``A_Bᵀ`` with ``flip``)."""
@@ -145,8 +136,8 @@ def step(
     rows: np.ndarray,
     cols: np.ndarray,
     xb: np.ndarray | None,
-    h_index: IndexCache,
-    a_index: IndexCache,
+    h_index: PatternCache[Int64Pattern],
+    a_index: PatternCache[Int64Pattern],
 ) -> Stepped | None:
     """The step and multipliers from the reduction ``Z``, ``Hr`` (``xb``: ``A_B⁻¹ b``
     when known); ``None`` when the reduced system stays singular."""

@@ -118,8 +118,8 @@ class BasisQP:
         self._sig: tuple | None = None
         self._ab: np.ndarray | None = None
         self._lu: band_lu.BandFactorizer | None = None
-        self._h_index = basis_kernels.IndexCache()  # int64 patterns for the compiled path
-        self._a_index = basis_kernels.IndexCache()
+        self._h_index = basis_kernels.index_cache()  # int64 patterns for the compiled path
+        self._a_index = basis_kernels.index_cache()
         self._last: _Reduction | None = None  # the last basis solve's factorization
         # the band order of the rows (by node) and each row's place in it
         self.rows = np.argsort(self.row_node, kind="stable")

@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from ffplanner.solvers.pattern_cache import PatternCache
+
 
 class Scales:
     """The scaled violation for one NLP (its layout is read once).
@@ -28,8 +30,8 @@ class Scales:
 
     def __init__(self, nlp) -> None:
         self.n = nlp.n
-        empty = np.zeros(0, dtype=np.int64)
-        self._pattern: tuple[np.ndarray, np.ndarray, np.ndarray] = (empty, empty, empty)
+        # the column of every stored entry of the Jacobian, once per pattern
+        self._columns = PatternCache(lambda J: np.repeat(np.arange(J.shape[1]), np.diff(J.indptr)))
         self.euclidean = nlp.n == nlp.n_store
         if not self.euclidean:
             self.N, self.nq, self.nv = nlp.N, nlp.nq, nlp.nv
@@ -48,7 +50,7 @@ class Scales:
     def row_scales(self, x: np.ndarray, J: sp.spmatrix) -> np.ndarray:
         """``s_i = max(1, Σ_j |∂c_i/∂x_j| |x_j|)`` per equality row, in the rows' units."""
         mags = self.magnitudes(x)
-        cols = self._columns(J)
+        cols = self._entry_columns(J)
         if cols is None:
             return np.maximum(1.0, abs(J) @ mags)
         # one weighted count over the stored entries, in their order (the sums of a CSC
@@ -59,23 +61,16 @@ class Scales:
         """``Jᵀ y`` (n,): for a CSC ``J`` one weighted count over its entries, where
         ``J.T @ y`` builds a CSR matrix first (twice per SQP iteration, 46 µs each on the
         serial task at N = 100, against about 15 µs)."""
-        cols = self._columns(J)
+        cols = self._entry_columns(J)
         if cols is None:
             return J.T @ y
         return np.bincount(cols, J.data * y[J.indices], minlength=J.shape[1])
 
-    def _columns(self, J: sp.spmatrix) -> np.ndarray | None:
-        """The column of every stored entry of a CSC ``J`` (made once per pattern; the
-        SQP's Jacobians share their pattern's index arrays), or ``None`` for another
-        format."""
+    def _entry_columns(self, J: sp.spmatrix) -> np.ndarray | None:
+        """The column of every stored entry of a CSC ``J``, or ``None`` for another format."""
         if not (sp.issparse(J) and J.format == "csc"):
             return None
-        ptr, idx, cols = self._pattern
-        if J.indptr is not ptr or J.indices is not idx:
-            if not (np.array_equal(J.indptr, ptr) and np.array_equal(J.indices, idx)):
-                cols = np.repeat(np.arange(J.shape[1]), np.diff(J.indptr))
-            self._pattern = (J.indptr, J.indices, cols)
-        return cols
+        return self._columns.get(J)
 
     def violation(self, x: np.ndarray, c: np.ndarray, J: sp.spmatrix, bound_violation: float = 0.0) -> float:
         """``max_i |c_i| / s_i`` (and the bound violation, absolute), dimensionless."""
