@@ -52,6 +52,13 @@ def available() -> bool:
     return EXTENSION is not None
 
 
+def _extension(what: str):
+    """The compiled module, or a ``RuntimeError`` naming ``what`` and why it is missing."""
+    if EXTENSION is None:
+        raise RuntimeError(f"{what} is not available: {UNAVAILABLE}")
+    return EXTENSION
+
+
 def evaluate_nodes(
     model: pin.Model,
     data: pin.Data,
@@ -72,8 +79,7 @@ def evaluate_nodes(
     :meth:`ffplanner.model.output_kinematics.OutputKinematics.fill` computes them. Arrays
     float64 of shapes (N, nq), (N, nv) ×2, (N, nv, nv) ×3, (N, nv), (N, ny), (N, ny, nv),
     the outputs C-contiguous (written in place)."""
-    if EXTENSION is None:
-        raise RuntimeError(f"the compiled node loop is not available: {UNAVAILABLE}")
+    mod = _extension("the compiled node loop")
     N, nv = V.shape
     ny = len(spec.rows) // 2
     shapes = {
@@ -87,7 +93,7 @@ def evaluate_nodes(
     for name, (arr, shape) in shapes.items():
         if arr.shape != shape:
             raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
-    EXTENSION.evaluate_nodes(
+    mod.evaluate_nodes(
         model,
         data,
         Q,
@@ -108,11 +114,10 @@ def evaluate_nodes(
 def aba(model: pin.Model, data: pin.Data, Q: np.ndarray, V: np.ndarray, TAU: np.ndarray) -> np.ndarray:
     """``pin.aba(q_k, v_k, τ_k)`` for every row ``k`` of ``Q`` (N, nq), ``V`` and ``TAU``
     (N, nv) [N, N m]; the accelerations (N, nv) [m/s², rad/s²]."""
-    if EXTENSION is None:
-        raise RuntimeError(f"the compiled node loop is not available: {UNAVAILABLE}")
+    mod = _extension("the compiled node loop")
     Q, V, TAU = (np.ascontiguousarray(a, dtype=float) for a in (Q, V, TAU))
     acc = np.empty_like(V)
-    EXTENSION.aba(model, data, Q, V, TAU, acc)
+    mod.aba(model, data, Q, V, TAU, acc)
     return acc
 
 
@@ -122,11 +127,10 @@ def band_lu(ab: np.ndarray, kl: int, ku: int, piv: np.ndarray, ext: np.ndarray) 
     zeros inside the band; ``piv`` (int64, n) gets the 0-based pivot rows, ``ext``
     (int64, 2 n) the columns' extents for :func:`band_solve`. Returns LAPACK's ``info``
     (0, or ``j + 1`` when column ``j`` has no nonzero pivot)."""
-    if EXTENSION is None:
-        raise RuntimeError(f"the compiled kernels are not available: {UNAVAILABLE}")
+    mod = _extension("the compiled kernels")
     if not (ab.dtype == np.float64 and ab.flags.f_contiguous and piv.dtype == ext.dtype == np.int64):
         raise ValueError("band_lu: ab must be float64 in Fortran order, piv and ext int64")
-    return int(EXTENSION.band_lu(ab, int(kl), int(ku), piv, ext))
+    return int(mod.band_lu(ab, int(kl), int(ku), piv, ext))
 
 
 def band_solve(
@@ -134,25 +138,22 @@ def band_solve(
 ) -> None:
     """``b ← A⁻¹ b`` (``A⁻ᵀ b`` with ``trans``) in place, with the factors, pivots and
     extents of :func:`band_lu`; ``b`` float64 (n, k) in Fortran order."""
-    if EXTENSION is None:
-        raise RuntimeError(f"the compiled kernels are not available: {UNAVAILABLE}")
+    mod = _extension("the compiled kernels")
     if not (b.dtype == np.float64 and b.ndim == 2 and b.flags.f_contiguous):
         raise ValueError("band_solve: b must be float64 (n, k) in Fortran order")
-    EXTENSION.band_solve(lub, int(kl), int(ku), piv, ext, b, bool(trans))
+    mod.band_solve(lub, int(kl), int(ku), piv, ext, b, bool(trans))
 
 
 def basis_reduce(*args) -> None:
     """The basis QP's reduction in one call (``basis.cpp``; arguments as there, all arrays
     float64 or int64): ``Z = [−A_B⁻¹ A_F; I]``, ``Hr = Zᵀ H Z`` and ``A_B⁻¹ b`` into the
     last three arrays. Called through :mod:`ffplanner.solvers.basis_kernels`."""
-    if EXTENSION is None:
-        raise RuntimeError(f"the compiled kernels are not available: {UNAVAILABLE}")
-    EXTENSION.basis_reduce(*args)
+    mod = _extension("the compiled kernels")
+    mod.basis_reduce(*args)
 
 
 def basis_apply(*args) -> int:
     """The basis QP's step and multipliers in one call (``basis.cpp``): 0, or 1 when the
     reduced system stays singular. Called through :mod:`ffplanner.solvers.basis_kernels`."""
-    if EXTENSION is None:
-        raise RuntimeError(f"the compiled kernels are not available: {UNAVAILABLE}")
-    return int(EXTENSION.basis_apply(*args))
+    mod = _extension("the compiled kernels")
+    return int(mod.basis_apply(*args))
