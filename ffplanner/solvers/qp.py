@@ -329,7 +329,7 @@ class KKTQP:
         lu = self._lu.factor(ab)
         if lu is None:
             return None
-        return lambda r: lu.solve(np.array(r, dtype=float, order="F"))
+        return lu.solve  # (its callers pass fresh arrays, which it may overwrite)
 
     def _factor_splu(self, data: np.ndarray, delta: float = 0.0):
         size = self.n + self.m
