@@ -13,6 +13,7 @@ from ffplanner.analysis.refine import (
     OSCILLATION_MARGIN,
     fitted_rates,
     oscillating_intervals,
+    oscillation_nodes,
     oscillation_reach,
     predicted_error,
     refined_grid,
@@ -98,13 +99,13 @@ def test_a_start_zigzag_is_marked_where_it_is_and_a_long_one_whole():
     start = smooth + 0.5 * zig * (np.arange(120) < 8)
     long = smooth + 0.5 * zig * (np.arange(120) < 40)
     u = np.stack([start, long], axis=1)
-    local = oscillating_intervals(t, u, [0], 0.15)
+    local = oscillating_intervals(t, oscillation_nodes(t, u, [0], 0.15))
     assert local.shape == (119,)
     last = 8  # the last node whose neighbours still zig-zag, and the span's length after it
     assert local[:last].all() and local[: 2 * last].all() and not local[2 * last + 2 :].any()
     assert local.mean() <= OSCILLATION_GLOBAL
-    assert oscillating_intervals(t, u, [1], 0.15).all()
-    assert oscillating_intervals(t, u, [], 0.15).all()
+    assert oscillating_intervals(t, oscillation_nodes(t, u, [1], 0.15)).all()
+    assert oscillating_intervals(t, oscillation_nodes(t, u, [], 0.15)).all()
 
 
 def test_a_long_zigzag_is_halved_up_to_the_end_of_the_motion():
@@ -117,11 +118,12 @@ def test_a_long_zigzag_is_halved_up_to_the_end_of_the_motion():
     k = np.arange(120)
     zig = np.where(k % 2, 1.0, -1.0)
     u = (np.sin(np.pi * t / 1.6) + 0.5 * zig * ((k >= 20) & (k <= 60)))[:, None]
-    assert oscillating_intervals(t, u, [0], 0.15).all()
+    nodes = oscillation_nodes(t, u, [0], 0.15)
+    assert oscillating_intervals(t, nodes).all()
     mid = 0.5 * (t[1:] + t[:-1])
-    reach = oscillation_reach(t, u, [0], 0.15, motion_end=1.2)
+    reach = oscillation_reach(t, nodes, motion_end=1.2)
     assert np.array_equal(reach, mid <= 1.2)
-    late = oscillation_reach(t, u, [0], 0.15, motion_end=0.3)
+    late = oscillation_reach(t, nodes, motion_end=0.3)
     last = 61  # the last node whose neighbours still zig-zag is 60 or 61
     assert late[: last + OSCILLATION_MARGIN].all() and not late[last + OSCILLATION_MARGIN + 2 :].any()
-    assert oscillation_reach(t, u, [], 0.15, motion_end=1.2).all()
+    assert oscillation_reach(t, oscillation_nodes(t, u, [], 0.15), motion_end=1.2).all()

@@ -10,6 +10,7 @@ from ffplanner.analysis.refine import (
     grid_from_steps,
     halved,
     oscillating_intervals,
+    oscillation_nodes,
     oscillation_reach,
     refined_grid,
     steps_at,
@@ -47,11 +48,10 @@ def next_grid(
     local = None
     if est.oscillations:
         names = list(est.zigzag)
-        controls = [names.index(o.actuator) for o in est.oscillations]
-        local = oscillating_intervals(t, u, controls, acc.zigzag_limit)
+        nodes = oscillation_nodes(t, u, [names.index(o.actuator) for o in est.oscillations], acc.zigzag_limit)
+        local = oscillating_intervals(t, nodes)
         if local.all():
-            reach = oscillation_reach(t, u, controls, acc.zigzag_limit, motion_end)
-            return grid_from_steps(t, np.where(reach, h / 2, h))
+            return grid_from_steps(t, np.where(oscillation_reach(t, nodes, motion_end), h / 2, h))
     # the tolerance first, then the targets: aimed at a target at once, the UR10's line
     # went 397 → 1585 nodes (31 iterations, 20 s) where the tolerance needs half of them
     c = acc.scaled(est, targets=acc.meets_tolerance(est.estimated_output_error))

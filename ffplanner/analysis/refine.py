@@ -263,15 +263,15 @@ def oscillation_nodes(t: np.ndarray, u: np.ndarray, controls: list[int], limit: 
     return np.unique(np.concatenate(nodes))
 
 
-def oscillating_intervals(t: np.ndarray, u: np.ndarray, controls: list[int], limit: float) -> np.ndarray:
-    """The intervals (N-1,) bool where the controls ``controls`` (column indices of ``u``)
-    oscillate: the span from the first to the last node of :func:`oscillation_nodes`,
-    widened either side by its own length (at least OSCILLATION_MARGIN intervals: the
-    transient fades below the level before it ends). Every interval when that is over
+def oscillating_intervals(t: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+    """The intervals (N-1,) bool where the controls oscillate, from their
+    :func:`oscillation_nodes` ``nodes``: the span from the first to the last node, widened
+    either side by its own length (at least OSCILLATION_MARGIN intervals: the transient
+    fades below the level before it ends). Every interval when that is over
     OSCILLATION_GLOBAL of them: an oscillation along the horizon (the UR5's idle wrist,
-    its noise at nodes 1 … 267 of 269), for :func:`oscillation_reach` to place."""
+    its noise at nodes 1 … 267 of 269), for :func:`oscillation_reach` to place; every
+    interval too when no node oscillates."""
     n_int = len(t) - 1
-    nodes = oscillation_nodes(t, u, controls, limit)
     if not nodes.size:
         return np.ones(n_int, dtype=bool)
     mask = np.zeros(n_int, dtype=bool)
@@ -282,13 +282,11 @@ def oscillating_intervals(t: np.ndarray, u: np.ndarray, controls: list[int], lim
     return mask
 
 
-def oscillation_reach(
-    t: np.ndarray, u: np.ndarray, controls: list[int], limit: float, motion_end: float
-) -> np.ndarray:
-    """The intervals (N-1,) bool an oscillation over much of the horizon needs finer: all
-    up to the end of the motion ``motion_end`` [s], or up to OSCILLATION_MARGIN intervals
-    after the last node of :func:`oscillation_nodes` if that is later; every interval
-    when no node oscillates.
+def oscillation_reach(t: np.ndarray, nodes: np.ndarray, motion_end: float) -> np.ndarray:
+    """The intervals (N-1,) bool an oscillation over much of the horizon needs finer, from
+    its :func:`oscillation_nodes` ``nodes``: all up to the end of the motion
+    ``motion_end`` [s], or up to OSCILLATION_MARGIN intervals after the last node if that
+    is later; every interval when no node oscillates.
 
     The pre-actuation and the motion are where the path drives the zero dynamics, whose
     unstable part the bounded inverse solves backwards in time; the post-actuation after
@@ -298,7 +296,6 @@ def oscillation_reach(
     grid (655 nodes) and converged on this one (746; every step halved: 793;
     docs/accuracy.md, "Oscillating plans")."""
     n_int = len(t) - 1
-    nodes = oscillation_nodes(t, u, controls, limit)
     if not nodes.size:
         return np.ones(n_int, dtype=bool)
     hi = min(int(nodes[-1]) + 1 + OSCILLATION_MARGIN, n_int)
