@@ -249,10 +249,8 @@ def plan(
                 oscillating.append((nlp.N, max(zigzags), mode_step(advice, result.t)))
             else:
                 oscillating.clear()
-            hz = problem.reference.horizon
-            new_t = next_grid(
-                result.t, result.u, est, accuracy, nlp.options.scheme.rho_inf, hz.pre + hz.motion
-            )
+            motion_end = problem.reference.horizon.motion_end
+            new_t = next_grid(result.t, result.u, est, accuracy, nlp.options.scheme.rho_inf, motion_end)
             persistent = persistent_oscillation(oscillating, nlp.options.scheme.rho_inf, accuracy.max_nodes)
             why = persistent or cap_reason(accuracy, len(levels), len(new_t), elapsed)
             if not est.oscillations and accuracy.meets_tolerance(est.estimated_output_error):

@@ -81,7 +81,7 @@ def time_law_note(oscillating, reference, t: np.ndarray) -> str:
     if law.name != "quintic" or not oscillating:
         return ""
     near = max(3.0 * float(np.diff(t).max()), 0.02 * hz.motion)
-    kinks = (hz.pre, hz.pre + hz.motion)
+    kinks = (hz.pre, hz.motion_end)
     hits = [o for o in oscillating if min(abs(o.t - k) for k in kinks) <= near]
     if not hits:
         return ""

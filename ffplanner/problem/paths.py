@@ -324,6 +324,11 @@ class Horizon:
         return self.pre + self.motion + self.post
 
     @property
+    def motion_end(self) -> float:
+        """When the path stops moving [s]: after the pre-actuation and the motion."""
+        return self.pre + self.motion
+
+    @property
     def uniform(self) -> bool:
         """Whether the grid is the uniform one (no explicit ``grid``)."""
         return self.grid is None
