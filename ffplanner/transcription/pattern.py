@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -43,11 +45,17 @@ class Pattern:
         self.indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
         self.rows, self.cols = rows, cols
         self.data = np.zeros(self.nnz)
+        self._template = sp.csc_matrix((self.data[self.order], self.indices, self.indptr), shape=self.shape)
+        self._template.has_canonical_format = True
 
     def matrix(self, values: np.ndarray | None = None) -> sp.csc_matrix:
         """The CSC matrix of ``values`` (block order; default :attr:`data`), sorted and
         without duplicates by construction."""
         v = self.data if values is None else values
-        M = sp.csc_matrix((v[self.order], self.indices, self.indptr), shape=self.shape)
-        M.has_canonical_format = True
+        if len(v) != self.nnz:
+            raise ValueError(f"expected {self.nnz} values of the pattern, got {len(v)}")
+        # a shallow copy of the checked matrix with new values: the constructor's format
+        # checks cost 7x as much (28 µs against 4 µs per call, 9 calls per SQP solve)
+        M = copy.copy(self._template)
+        M.data = v[self.order]
         return M
