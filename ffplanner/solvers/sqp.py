@@ -29,7 +29,7 @@ import time
 
 import numpy as np
 
-from ffplanner.solvers.sqp_measures import Scales, stuck, with_diagonal
+from ffplanner.solvers.sqp_measures import Once, Scales, stuck, with_diagonal
 from ffplanner.solvers.sqp_options import (
     STRATEGIES,
     TERMINATIONS,
@@ -327,20 +327,23 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
                 restore()  # it stalls in turn
         main = qp_step(strategy)
         sol = main.sol
-        if sol.status == "infeasible":
-            status, term = Status.INFEASIBLE, "infeasible"
-            break
         if sol.status not in ("solved", "max_iter"):
-            status, term = Status.QP_FAILED, "qp_failed"
+            acceptable(y, z)  # the scaled measures of the last iterate, for the record
+            status, term = (
+                (Status.INFEASIBLE, "infeasible")
+                if sol.status == "infeasible"
+                else (Status.QP_FAILED, "qp_failed")
+            )
             break
         # an iterate that satisfies the scaled tolerances with the QP's multipliers and
-        # no longer makes progress is at the noise floor of the problem's conditioning
-        at_floor = acceptable(sol.y, sol.z if n_in else z)
-        if (
-            strategy == DAMPED
-            and viol <= opts.tol_constraint
-            and out.stationarity_qp <= opts.tol_stationarity
-        ):
+        # no longer makes progress is at the noise floor of the problem's conditioning;
+        # tested only where a decision reads it (a pass over J and one Jᵀy: 5–10 % of an
+        # iteration on the serial task), not on an iteration that makes progress
+        at_floor = Once(acceptable, sol.y, sol.z if n_in else z)
+        damped_done = strategy == DAMPED and viol <= opts.tol_constraint
+        if damped_done:
+            at_floor()  # records the stationarity of the QP's multipliers
+        if damped_done and out.stationarity_qp <= opts.tol_stationarity:
             # the damped steps are short along the flat directions, so the iterate's own
             # multipliers lag behind; the QP's multipliers at this iterate satisfy the
             # first-order conditions to the tolerances (g + Jᵀy = −(H + δ I) d, whose
@@ -350,12 +353,12 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
             out.y, out.z, out.stationarity = y, z, out.stationarity_qp
             status, term = Status.CONVERGED, "tolerance"
             break
-        idle = idle + 1 if at_floor and not progress else 0
-        floor_trial = floor_trial and at_floor
+        idle = idle + 1 if not progress and at_floor() else 0
+        floor_trial = floor_trial and at_floor()
         untried = probe is not None or (
             strategy == "gauss-newton" and "exact" in available and not floor_trial
         )
-        if at_floor and idle >= opts.acceptable_iterations and not untried:
+        if idle >= opts.acceptable_iterations and not untried and at_floor():
             y, z = sol.y, (sol.z if n_in else z)
             out.y, out.z, out.stationarity = y, z, out.stationarity_qp
             status, term = Status.CONVERGED, "acceptable"
@@ -384,7 +387,7 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
             # (docs/solver.md)
             stalled = 0
             kkts.clear()
-            floor_trial = at_floor
+            floor_trial = at_floor()
             tried = ["exact"] if strategy == "gauss-newton" and "exact" in available else []
             saved = (x, y, z, f, g, c, Jc, viol, rho, kkt_prev)
             for name in tried:
@@ -437,7 +440,7 @@ def solve(nlp, x0: np.ndarray, options: SQPOptions | None = None, callback=None)
                 probe = Probation(saved, strategy, tuple(tried), it, kkt)
         best = min(steps, key=lambda st: st.merit)
         if best.accepted is None:
-            if at_floor:
+            if at_floor():
                 y, z = sol.y, (sol.z if n_in else z)
                 out.y, out.z, out.stationarity = y, z, out.stationarity_qp
                 status, term = Status.CONVERGED, "acceptable"

@@ -13,6 +13,8 @@ at ``x``: ``M q̈``, ``A u``, ``D v`` … of a dynamics row; the configuration c
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -77,6 +79,20 @@ class Scales:
         if len(c) == 0:
             return float(bound_violation)
         return max(float(np.max(np.abs(c) / self.row_scales(x, J))), float(bound_violation))
+
+
+class Once:
+    """``test(*args)`` evaluated at the first call and remembered (a test that only some
+    branches of an iteration read)."""
+
+    def __init__(self, test: Callable[..., bool], *args) -> None:
+        self._test, self._args = test, args
+        self._value: bool | None = None
+
+    def __call__(self) -> bool:
+        if self._value is None:
+            self._value = bool(self._test(*self._args))
+        return self._value
 
 
 def with_diagonal(H: sp.spmatrix, delta: float) -> sp.csc_matrix:
