@@ -13,6 +13,7 @@ at ``x``: ``M q̈``, ``A u``, ``D v`` … of a dynamics row; the configuration c
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable
 
 import numpy as np
@@ -34,6 +35,9 @@ class Scales:
         self.n = nlp.n
         # the column of every stored entry of the Jacobian, once per pattern
         self._columns = PatternCache(lambda J: np.repeat(np.arange(J.shape[1]), np.diff(J.indptr)))
+        self._transposes = PatternCache(
+            lambda J: sp.csr_matrix((J.data, J.indices, J.indptr), shape=J.shape[::-1])
+        )
         self.euclidean = nlp.n == nlp.n_store
         if not self.euclidean:
             self.N, self.nq, self.nv = nlp.N, nlp.nq, nlp.nv
@@ -60,13 +64,16 @@ class Scales:
         return np.maximum(1.0, np.bincount(J.indices, np.abs(J.data) * mags[cols], minlength=J.shape[0]))
 
     def transposed_product(self, J: sp.spmatrix, y: np.ndarray) -> np.ndarray:
-        """``Jᵀ y`` (n,): for a CSC ``J`` one weighted count over its entries, where
-        ``J.T @ y`` builds a CSR matrix first (twice per SQP iteration, 46 µs each on the
-        serial task at N = 100, against about 15 µs)."""
-        cols = self._entry_columns(J)
-        if cols is None:
+        """``Jᵀ y`` (n,). A CSC ``J``'s arrays are those of ``Jᵀ`` in CSR: a checked CSR
+        matrix made once per pattern, shallow-copied with ``J``'s values, multiplies
+        without the constructor's checks (``J.T @ y`` makes a new one: 62 µs against
+        17 µs on the serial task at N = 100). Each column's sum runs over its entries in
+        their stored order, from zero."""
+        if not (sp.issparse(J) and J.format == "csc"):
             return J.T @ y
-        return np.bincount(cols, J.data * y[J.indices], minlength=J.shape[1])
+        T = copy.copy(self._transposes.get(J))
+        T.data = J.data
+        return T @ y
 
     def _entry_columns(self, J: sp.spmatrix) -> np.ndarray | None:
         """The column of every stored entry of a CSC ``J``, or ``None`` for another format."""
