@@ -56,7 +56,7 @@ class BasisCache:
 
     @staticmethod
     def key(var_node: np.ndarray, row_node: np.ndarray, A: sp.csc_matrix) -> bytes:
-        h = hashlib.blake2b(digest_size=20)
+        h = hashlib.sha256()  # with the CPU's SHA extensions: half blake2b's time
         for arr in (var_node, row_node, A.indptr, A.indices):
             a = np.ascontiguousarray(arr)
             h.update(str((a.dtype.str, a.shape)).encode())

@@ -38,6 +38,7 @@ that held for the same pattern (checked by the residuals like any other).
 
 from __future__ import annotations
 
+import functools
 import logging
 import time
 from dataclasses import dataclass
@@ -104,14 +105,13 @@ class BasisQP:
         cache: BasisCache | None = BASIS_CACHE,
         compiled: bool = True,
     ) -> None:
-        self.kkt = KKTQP(var_node, row_node)
         self.var_node = np.asarray(var_node)
         self.row_node = np.asarray(row_node)
         self.n, self.m = len(var_node), len(row_node)
         self.r = self.n - self.m
         self.usable = 0 <= self.r <= max_free
         self.residual_tol = residual_tol
-        self.rng = np.random.default_rng(seed)
+        self._seed = seed
         self.cache = cache
         self.basis: Basis | None = None
         self._key: bytes | None = None
@@ -133,6 +133,18 @@ class BasisQP:
         self._bad_picks = 0
         self._wide = False  # a half-band over BASIS_BAND_WIDE: one pick only
         self._lu_tried = False
+
+    # made when first needed: a solve whose basis comes from the cache and holds needs
+    # neither (together 60 % of this object's set-up, 0.1 ms a solve on the serial task)
+    @functools.cached_property
+    def kkt(self) -> KKTQP:
+        """The KKT LU: the fallback, and the pick's null-space probe."""
+        return KKTQP(self.var_node, self.row_node)
+
+    @functools.cached_property
+    def rng(self) -> np.random.Generator:
+        """The random probes of the null-space pick (seeded)."""
+        return np.random.default_rng(self._seed)
 
     @property
     def free(self) -> np.ndarray | None:
