@@ -26,7 +26,12 @@ def _native() -> list[Extension]:
     return [
         Extension(
             "ffplanner.native.nodes_ext",
-            ["ffplanner/native/nodes.cpp", "ffplanner/native/band.cpp", "ffplanner/native/basis.cpp"],
+            [
+                "ffplanner/native/nodes.cpp",
+                "ffplanner/native/band.cpp",
+                "ffplanner/native/basis.cpp",
+                "ffplanner/native/scheme.cpp",
+            ],
             include_dirs=[str(prefix / "include"), str(prefix / "include" / "eigen3"), numpy.get_include()],
             define_macros=[
                 ("PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", None),
@@ -40,7 +45,8 @@ def _native() -> list[Extension]:
             ],
             library_dirs=[str(prefix / "lib")],
             libraries=["pinocchio_default", BOOST_PYTHON, "eigenpy"],
-            extra_compile_args=["-std=c++17", "-O3", "-Wno-deprecated-declarations"],
+            # no fused multiply-adds: the kernels repeat numpy's roundings (scheme.cpp)
+            extra_compile_args=["-std=c++17", "-O3", "-ffp-contract=off", "-Wno-deprecated-declarations"],
             language="c++",
             optional=True,
         )

@@ -144,6 +144,26 @@ def band_solve(
     mod.band_solve(lub, int(kl), int(ku), piv, ext, b, bool(trans))
 
 
+def ga_residual(
+    X: np.ndarray,
+    nv: int,
+    offsets: tuple[int, int, int, int],
+    coef: np.ndarray,
+    alpha_m: float,
+    alpha_f: float,
+    out: np.ndarray,
+) -> None:
+    """The generalized-α residuals of every interval into ``out`` ((N − 1) 3 nv, a
+    contiguous view), from the stored iterate ``X`` (N, nxs, C order) with Euclidean
+    coordinates whose ``q``, ``v``, ``qdd``, ``a`` blocks (nv each) start at ``offsets``;
+    ``coef`` (N − 1, 5): ``(1 − γ) h, γ h, h, (½ − β) h², β h²`` per interval [s, s²].
+    The same roundings as :meth:`ffplanner.transcription.rows_scheme.SchemeRows.ga_residual`."""
+    mod = _extension("the compiled kernels")
+    if not (out.ndim == 1 and out.flags.c_contiguous and X.flags.c_contiguous):
+        raise ValueError("ga_residual: X and out must be C-contiguous, out one-dimensional")
+    mod.ga_residual(X, int(nv), *(int(o) for o in offsets), coef, float(alpha_m), float(alpha_f), out)
+
+
 def basis_reduce(*args) -> None:
     """The basis QP's reduction in one call (``basis.cpp``; arguments as there, all arrays
     float64 or int64): ``Z = [−A_B⁻¹ A_F; I]``, ``Hr = Zᵀ H Z`` and ``A_B⁻¹ b`` into the

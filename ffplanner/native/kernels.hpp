@@ -44,4 +44,9 @@ long basis_apply(CRef<Eigen::MatrixXd> AB, long kl, long ku, CRef<IdxVec> IPIV, 
                  CRef<Eigen::VectorXd> xb0, Ref<Eigen::VectorXd> d, Ref<Eigen::VectorXd> y,
                  Ref<Eigen::VectorXd> err);
 
+// the generalized-alpha residuals (N - 1, 3, nv) of the Euclidean blocks of X (N, nxs) at
+// offsets oq, ov, oqdd, oa; C (N - 1, 5) their coefficients per interval (scheme.cpp)
+void ga_residual(CRef<RowMat> X, long nv, long oq, long ov, long oqdd, long oa, CRef<RowMat> C,
+                 double alpha_m, double alpha_f, Ref<Eigen::VectorXd> out);
+
 }  // namespace ffp

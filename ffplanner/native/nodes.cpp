@@ -185,4 +185,5 @@ BOOST_PYTHON_MODULE(nodes_ext) {
   bp::def("band_solve", &ffp::band_solve, "Solves with the band LU's factors, in place.");
   bp::def("basis_reduce", &ffp::basis_reduce, "The basis QP's null-space basis Z and reduced Hessian.");
   bp::def("basis_apply", &ffp::basis_apply, "The basis QP's step and multipliers, with residuals.");
+  bp::def("ga_residual", &ffp::ga_residual, "The generalized-alpha residuals of every interval.");
 }

@@ -316,7 +316,7 @@ class NLP:
         self.dynamics.evaluate(z, data, jacobian)
         self.dynamics.residual(z, data, c)
         self.servo.residual(z, data, c)
-        self.scheme_rows.residual(z, data, c, self.servo.ggl(z, data))
+        self.scheme_rows.residual(z, data, c, self.servo.ggl(z, data), x)
         if not jacobian:
             return c, None
         P = self.jac

@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from ffplanner import native
 from ffplanner.transcription.data import NLPData
 from ffplanner.transcription.layout import NodeLayout, RowLayout
 from ffplanner.transcription.pattern import Pattern
@@ -38,6 +39,15 @@ class SchemeRows:
         # the q-entries of the position rows are constant for Euclidean models without
         # the GGL correction; otherwise they are evaluated (dDifference, ∂(J_yᵀ ν)/∂q)
         self.const_q = layout.euclidean and not stabilized
+        # Euclidean coordinates: the residuals in one compiled call, with the coefficients
+        # of each interval formed as the numpy expressions form them (the same bits)
+        self.compiled = layout.euclidean and native.available()
+        if self.compiled:
+            h, g, b = hk[:, None], gamma_k[:, None], scheme.beta
+            coef = [(1 - g) * h, g * h, h, (0.5 - b) * h**2, b * h**2]
+            self.coefficients = np.ascontiguousarray(np.hstack(coef))
+            so = layout.soff
+            self.offsets = (so["q"], so["v"], so["qdd"], so["a"])
 
     def pattern(self, P: Pattern, const: dict[str, np.ndarray]) -> None:
         """Add the blocks' Jacobian entries to ``P`` and their constant values to ``const``."""
@@ -83,13 +93,34 @@ class SchemeRows:
             const[name] = np.broadcast_to(val, r.shape).ravel()
 
     def residual(
-        self, z: dict[str, np.ndarray], data: NLPData, c: np.ndarray, ggl: np.ndarray | None
+        self,
+        z: dict[str, np.ndarray],
+        data: NLPData,
+        c: np.ndarray,
+        ggl: np.ndarray | None,
+        x: np.ndarray | None = None,
     ) -> None:
-        """Write the rows' residuals into ``c`` (``ggl``: the GGL correction, or None)."""
+        """Write the rows' residuals into ``c`` (``ggl``: the GGL correction, or None;
+        ``x``: the stored iterate ``z`` views, for the compiled path)."""
         row = self.rows.slices
         if "start" in row:
             c[row["start"]] = z["a"][0] - z["qdd"][0]
-        c[row["ga"]] = self.ga_residual(z, ggl).ravel()
+        if self.compiled and x is not None:
+            L, s = self.layout, self.scheme
+            out = c[row["ga"]]
+            native.ga_residual(
+                np.ascontiguousarray(x).reshape(L.N, L.nxs),
+                L.nv,
+                self.offsets,
+                self.coefficients,
+                s.alpha_m,
+                s.alpha_f,
+                out,
+            )
+            if ggl is not None:
+                out.reshape(L.N - 1, 3, L.nv)[:, 1] -= ggl
+        else:
+            c[row["ga"]] = self.ga_residual(z, ggl).ravel()
         if "rest_start" in row:
             c[row["rest_start"]] = z["v"][0, self.rest_v[0]]
         if "rest_end" in row:
