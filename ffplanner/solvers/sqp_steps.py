@@ -53,7 +53,7 @@ class QPBackends:
     def solve(self, H: sp.spmatrix, *args, **kwargs) -> QPSolution:
         """The QP with Hessian ``H`` by the backend object of ``H``'s pattern (the other
         arguments as for the backends' ``solve``)."""
-        H = sp.csc_matrix(H)
+        H = H if sp.isspmatrix_csc(H) else sp.csc_matrix(H)  # (the check costs 10 µs)
         sig = (H.shape, H.indptr.tobytes(), H.indices.tobytes())
         if sig not in self._qps:
             _log.debug("Hessian pattern %d of this solve: a new QP backend object", len(self._qps) + 1)
