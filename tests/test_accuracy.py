@@ -11,11 +11,14 @@ from factories import ROOT, SERIAL_TASK, midpoint_zigzag, serial_task
 import ffplanner
 from ffplanner.analysis import accuracy
 from ffplanner.analysis.accuracy import AccuracyOptions, defects, estimate, oscillations
+from ffplanner.analysis.defects import MAX_SUBSTEPS, UNRESOLVED_STEP
+from ffplanner.analysis.linearization import linearize, mode_rates
 from ffplanner.analysis.refine import grid_from_steps, refined_grid
 from ffplanner.analysis.refine_reasons import given_grid_note
 from ffplanner.analysis.replay import ReplayOptions, replay
 from ffplanner.cli import main
 from ffplanner.errors import ConfigError
+from ffplanner.model.flexible import write_flexible_link
 from ffplanner.solvers import sqp
 from ffplanner.solvers.sqp import Status
 
@@ -58,13 +61,35 @@ def test_a_diverging_defect_check_makes_the_estimate_infinite(serial60, monkeypa
     d = defects(system, r.t, r.q, v, r.u)
     assert np.isinf(d[30]).all() and np.isfinite(np.delete(d, 30, axis=0)).all()
     # the estimate of the plan itself, with that interval's check diverging
-    monkeypatch.setattr(accuracy, "defects", lambda s, t, q, v_, u: defects(s, t, q, v, u))
+    monkeypatch.setattr(accuracy, "defects", lambda s, t, q, v_, u, *rest: defects(s, t, q, v, u, *rest))
     est = estimate(system, r.t, r.q, r.v, r.u)
     assert est.unbounded == [30]
     assert all(val == np.inf for val in est.estimated_output_error.values())
     assert all(node == est.unbounded[0] + 1 for node, _ in est.worst.values())
     note = given_grid_note(est, np.inf, 0.15)
     assert note is not None and f"first from node {est.unbounded[0]}" in note
+
+
+def test_an_interval_far_too_long_for_its_fastest_mode_is_unbounded_without_integration(tmp_path):
+    """The 8-segment flexible link's fastest mode is 3.2e4 1/s: on steps of 0.08 and
+    0.1 s RK4 overflows even with 256 sub-steps, and the rates say so before any
+    integration; the steps of 0.01 s are integrated as before, to the same bits."""
+    task = ffplanner.load_task(write_flexible_link(tmp_path, 8, nodes=5))
+    system = task.problem.system
+    t = np.array([0.0, 0.01, 0.02, 0.1, 0.2])
+    rng = np.random.default_rng(5)
+    q = system.q_rest + 1e-3 * rng.standard_normal((len(t), system.nq))
+    v = np.zeros((len(t), system.nv))
+    u = np.zeros((len(t), system.nu))
+    lin = linearize(system, q, v, u, t)
+    rates = mode_rates(lin, UNRESOLVED_STEP * MAX_SUBSTEPS / np.diff(t))
+    assert (np.diff(t) * rates >= UNRESOLVED_STEP * MAX_SUBSTEPS).tolist() == [False, False, True, True]
+    assert rates[2] == pytest.approx(np.abs(np.linalg.eigvals(lin.A[2:4])).max(), rel=1e-12)
+    full = defects(system, t, q, v, u)  # every interval integrated
+    quick = defects(system, t, q, v, u, rates)
+    assert np.isinf(full[2:]).all() and np.isinf(quick[2:]).all()
+    assert np.isfinite(full[:2]).all()
+    np.testing.assert_array_equal(quick[:2], full[:2])
 
 
 def test_every_plan_reports_its_accuracy(serial60):

@@ -27,11 +27,12 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ffplanner.analysis.accuracy_report import AccuracyReport, Level
-from ffplanner.analysis.defects import defects
+from ffplanner.analysis.defects import MAX_SUBSTEPS, UNRESOLVED_STEP, defects
 from ffplanner.analysis.linearization import (
     discretize,
     is_unstable,
     linearize,
+    mode_rates,
     open_loop_growth,
     product_growth,
 )
@@ -274,7 +275,11 @@ def estimate(
     """
     nv = system.nv
     N = len(t)
-    delta = defects(system, t, q, v, u)
+    lin = None if system.nlam else linearize(system, q, v, u, t)
+    # intervals far too long for the fastest mode are unbounded without integrating them
+    # (defects.UNRESOLVED_STEP): RK4 spends its 256 sub-steps there for an inf anyway
+    rates = None if lin is None else mode_rates(lin, UNRESOLVED_STEP * MAX_SUBSTEPS / np.diff(t))
+    delta = defects(system, t, q, v, u, rates)
     unbounded = np.flatnonzero(~np.isfinite(delta).all(axis=1))
     delta[unbounded] = 0.0  # propagated as if exact; the estimate is inf below
     Jy = _output_jacobians(system, q)
@@ -284,7 +289,7 @@ def estimate(
         Phi = np.broadcast_to(np.eye(2 * nv), (N - 1, 2 * nv, 2 * nv))
         propagation, rate, amp = "accumulated", float("nan"), float("nan")
     else:
-        lin = linearize(system, q, v, u, t)
+        assert lin is not None  # open chains are linearized above
         Phi, Gamma = discretize(lin)
         rate, _ = open_loop_growth(lin)
         amp, _ = product_growth(Phi, t)

@@ -24,6 +24,11 @@ from ffplanner.model.system import System
 #: defect (the integration error must not pollute the estimate), up to MAX_SUBSTEPS
 SUBSTEP_RTOL = 1e-2
 MAX_SUBSTEPS = 256
+#: RK4's amplification ``|R(z)|`` is at least 5 wherever ``|z| >= 4``: an interval whose
+#: fastest mode has ``h |λ| >= UNRESOLVED_STEP * MAX_SUBSTEPS`` grows by at least 5^256
+#: (1e179) along it at the finest sub-step, so its defect is unbounded without integrating
+#: (on the 32-segment flexible link at 100 nodes, h |λ| / 256 = 650 on every interval)
+UNRESOLVED_STEP = 4.0
 
 
 class _Batch:
@@ -89,19 +94,32 @@ def _rk4(f: _Batch, idx: np.ndarray, v0: np.ndarray, h: np.ndarray, m: int):
     return d, v
 
 
-def defects(system: System, t: np.ndarray, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
+def defects(
+    system: System,
+    t: np.ndarray,
+    q: np.ndarray,
+    v: np.ndarray,
+    u: np.ndarray,
+    rates: np.ndarray | None = None,
+) -> np.ndarray:
     """Per-interval defects ``δ_k = (q̃_{k+1} ⊖ q_{k+1}, ṽ_{k+1} − v_{k+1})`` (N-1, 2 nv)
     [m or rad, m/s or rad/s]: the true dynamics from the planned state at ``t_k`` under
     the planned (piecewise linear) controls, against the planned state at ``t_{k+1}``.
     ``inf`` on an interval whose RK4 diverged even at MAX_SUBSTEPS sub-steps (modes
-    faster than about ``2.8 MAX_SUBSTEPS / h_k``, which the plan cannot resolve either)."""
+    faster than about ``2.8 MAX_SUBSTEPS / h_k``, which the plan cannot resolve either).
+
+    ``rates`` (N-1,) [1/s]: the largest ``|λ|`` of the linearized dynamics on each
+    interval, if known; an interval with ``h_k rates_k >= UNRESOLVED_STEP * MAX_SUBSTEPS``
+    is ``inf`` without being integrated."""
     with np.errstate(over="ignore", invalid="ignore"):
-        out = _defects(system, t, q, v, u)
+        out = _defects(system, t, q, v, u, rates)
     out[~np.all(np.isfinite(out), axis=1)] = np.inf
     return out
 
 
-def _defects(system: System, t: np.ndarray, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
+def _defects(
+    system: System, t: np.ndarray, q: np.ndarray, v: np.ndarray, u: np.ndarray, rates: np.ndarray | None
+) -> np.ndarray:
     t, q, v, u = (np.asarray(a, dtype=float) for a in (t, q, v, u))
     N = len(t)
     if system.is_euclidean:
@@ -114,8 +132,12 @@ def _defects(system: System, t: np.ndarray, q: np.ndarray, v: np.ndarray, u: np.
     h = np.diff(t)
     out = np.empty((N - 1, 2 * system.nv))
     todo = np.arange(N - 1)
+    if rates is not None:
+        hopeless = h * np.asarray(rates, dtype=float) >= UNRESOLVED_STEP * MAX_SUBSTEPS
+        out[hopeless] = np.inf
+        todo = todo[~hopeless]
     m = 2
-    prev = np.concatenate(_rk4(f, todo, v[:-1], h, m), axis=1) - planned
+    prev = np.concatenate(_rk4(f, todo, v[todo], h[todo], m), axis=1) - planned[todo]
     while len(todo):
         m *= 2
         cur = np.concatenate(_rk4(f, todo, v[todo], h[todo], m), axis=1) - planned[todo]

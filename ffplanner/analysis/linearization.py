@@ -191,6 +191,21 @@ def linearize(system: System, q: np.ndarray, v: np.ndarray, u: np.ndarray, t: np
     return Linearization(t=t.copy(), A=A, B=B)
 
 
+def mode_rates(lin: Linearization, floor: np.ndarray) -> np.ndarray:
+    """The spectral radius of ``A`` on each interval, the larger of its two nodes'
+    [1/s], shape (N − 1,), where it is at least ``floor`` (N − 1,) [1/s]; elsewhere a
+    value below ``floor`` (the bound ``‖A‖∞ >= |λ|``: the eigenvalues are computed
+    only at nodes whose bound reaches the floor of an adjacent interval)."""
+    node = np.abs(lin.A).sum(axis=2).max(axis=1)  # (N,)
+    floor = np.asarray(floor, dtype=float)
+    need = np.zeros(len(node), dtype=bool)
+    need[:-1] |= node[:-1] >= floor
+    need[1:] |= node[1:] >= floor
+    if need.any():
+        node[need] = np.abs(np.linalg.eigvals(lin.A[need])).max(axis=1)
+    return np.maximum(node[:-1], node[1:])
+
+
 def state_deviation(
     system: System, q: np.ndarray, v: np.ndarray, q_plan: np.ndarray, v_plan: np.ndarray
 ) -> np.ndarray:
