@@ -62,6 +62,10 @@ def run(ch: Chain, folder: Path) -> dict:
         estimate=r.accuracy.estimated_output_error if r.accuracy else None,
         levels=[(lv.nodes, lv.status) for lv in r.accuracy.levels] if r.accuracy else None,
     )
+    if not r.converged:
+        # a failed plan does not reproduce the model's dynamics: replay refuses it
+        row.update(ff_pd=None, pd_alone=None)
+        return row
     system, ref = task.problem.system, task.problem.with_grid(r.t).reference
     opts = dict(kp=100.0, kd=20.0, samples_per_interval=4)
     ff = replay(r, system, ReplayOptions(**opts), reference=ref)
