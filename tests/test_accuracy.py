@@ -90,6 +90,11 @@ def test_an_interval_far_too_long_for_its_fastest_mode_is_unbounded_without_inte
     assert np.isinf(full[2:]).all() and np.isinf(quick[2:]).all()
     assert np.isfinite(full[:2]).all()
     np.testing.assert_array_equal(quick[:2], full[:2])
+    # an overflowed linearization is unbounded too, without an eigenvalue error
+    A = lin.A.copy()
+    A[3, 0, 0] = np.inf
+    over = mode_rates(replace(lin, A=A), UNRESOLVED_STEP * MAX_SUBSTEPS / np.diff(t))
+    assert np.isinf(over[2:]).all() and np.array_equal(over[:2], rates[:2])
 
 
 def test_every_plan_reports_its_accuracy(serial60):

@@ -201,6 +201,7 @@ def mode_rates(lin: Linearization, floor: np.ndarray) -> np.ndarray:
     need = np.zeros(len(node), dtype=bool)
     need[:-1] |= node[:-1] >= floor
     need[1:] |= node[1:] >= floor
+    need &= np.isfinite(node)  # a non-finite A (an overflowed plan) keeps its inf bound
     if need.any():
         node[need] = np.abs(np.linalg.eigvals(lin.A[need])).max(axis=1)
     return np.maximum(node[:-1], node[1:])
