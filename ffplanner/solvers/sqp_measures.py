@@ -33,8 +33,6 @@ class Scales:
 
     def __init__(self, nlp) -> None:
         self.n = nlp.n
-        # the column of every stored entry of the Jacobian, once per pattern
-        self._columns = PatternCache(lambda J: np.repeat(np.arange(J.shape[1]), np.diff(J.indptr)))
         self._transposes = PatternCache(
             lambda J: sp.csr_matrix((J.data, J.indices, J.indptr), shape=J.shape[::-1])
         )
@@ -56,12 +54,10 @@ class Scales:
     def row_scales(self, x: np.ndarray, J: sp.spmatrix) -> np.ndarray:
         """``s_i = max(1, Σ_j |∂c_i/∂x_j| |x_j|)`` per equality row, in the rows' units."""
         mags = self.magnitudes(x)
-        cols = self._entry_columns(J)
-        if cols is None:
+        if not _is_csc(J):
             return np.maximum(1.0, abs(J) @ mags)
-        # one weighted count over the stored entries, in their order (the sums of a CSC
-        # product, without building |J|)
-        return np.maximum(1.0, np.bincount(J.indices, np.abs(J.data) * mags[cols], minlength=J.shape[0]))
+        # J's own pattern with |values|: ``abs(J)`` would run the constructor's checks
+        return np.maximum(1.0, _with_data(J, np.abs(J.data)) @ mags)
 
     def transposed_product(self, J: sp.spmatrix, y: np.ndarray) -> np.ndarray:
         """``Jᵀ y`` (n,). A CSC ``J``'s arrays are those of ``Jᵀ`` in CSR: a checked CSR
@@ -69,23 +65,26 @@ class Scales:
         without the constructor's checks (``J.T @ y`` makes a new one: 62 µs against
         17 µs on the serial task at N = 100). Each column's sum runs over its entries in
         their stored order, from zero."""
-        if not (sp.issparse(J) and J.format == "csc"):
+        if not _is_csc(J):
             return J.T @ y
-        T = copy.copy(self._transposes.get(J))
-        T.data = J.data
-        return T @ y
-
-    def _entry_columns(self, J: sp.spmatrix) -> np.ndarray | None:
-        """The column of every stored entry of a CSC ``J``, or ``None`` for another format."""
-        if not (sp.issparse(J) and J.format == "csc"):
-            return None
-        return self._columns.get(J)
+        return _with_data(self._transposes.get(J), J.data) @ y
 
     def violation(self, x: np.ndarray, c: np.ndarray, J: sp.spmatrix, bound_violation: float = 0.0) -> float:
         """``max_i |c_i| / s_i`` (and the bound violation, absolute), dimensionless."""
         if len(c) == 0:
             return float(bound_violation)
         return max(float(np.max(np.abs(c) / self.row_scales(x, J))), float(bound_violation))
+
+
+def _is_csc(M) -> bool:
+    return sp.issparse(M) and M.format == "csc"
+
+
+def _with_data(M: sp.spmatrix, data: np.ndarray) -> sp.spmatrix:
+    """``M``'s pattern (checked when ``M`` was made, shared) with the values ``data``."""
+    out = copy.copy(M)
+    out.data = data
+    return out
 
 
 class Once:
