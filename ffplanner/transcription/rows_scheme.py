@@ -33,28 +33,32 @@ class SchemeRows:
         self.layout = layout
         self.rows = rows
         self.scheme = scheme
-        self.hk, self.gamma_k = hk, gamma_k
         self.rest_v = rest_v
         self.stabilized = stabilized
         # the q-entries of the position rows are constant for Euclidean models without
         # the GGL correction; otherwise they are evaluated (dDifference, ∂(J_yᵀ ν)/∂q)
         self.const_q = layout.euclidean and not stabilized
-        # Euclidean coordinates: the residuals in one compiled call, with the coefficients
-        # of each interval formed as the numpy expressions form them (the same bits)
+        # Eq. (13)'s coefficients per interval, (N − 1, 5): (1 − γ) h, γ h, h, (½ − β) h²,
+        # β h² [s, s²], formed once for the residuals (numpy and compiled, so both round
+        # alike) and the Jacobian's constant entries
+        h, g, b = hk[:, None], gamma_k[:, None], scheme.beta
+        coef = [(1 - g) * h, g * h, h, (0.5 - b) * h**2, b * h**2]
+        self.coefficients = np.ascontiguousarray(np.hstack(coef))
+        # Euclidean coordinates: the residuals in one compiled call
         self.compiled = layout.euclidean and native.available()
-        if self.compiled:
-            h, g, b = hk[:, None], gamma_k[:, None], scheme.beta
-            coef = [(1 - g) * h, g * h, h, (0.5 - b) * h**2, b * h**2]
-            self.coefficients = np.ascontiguousarray(np.hstack(coef))
-            so = layout.soff
-            self.offsets = (so["q"], so["v"], so["qdd"], so["a"])
+        so = layout.soff
+        self.offsets = (so["q"], so["v"], so["qdd"], so["a"])
+
+    def _columns(self) -> tuple[np.ndarray, ...]:
+        """The five coefficient columns, each (N − 1, 1)."""
+        k = self.coefficients
+        return tuple(k[:, i : i + 1] for i in range(5))
 
     def pattern(self, P: Pattern, const: dict[str, np.ndarray]) -> None:
         """Add the blocks' Jacobian entries to ``P`` and their constant values to ``const``."""
         L, s = self.layout, self.scheme
         nv, N = L.nv, L.N
-        h = self.hk[:, None]  # (N-1, 1): the generalized-alpha entries of interval k
-        g = self.gamma_k[:, None]
+        va0, va1, qv0, qa0, qa1 = self._columns()  # (N-1, 1): the entries of interval k
         if "start" in self.rows:
             r0 = self.rows.rows("start")
             P.add("start_a", r0, L.off["a"] + np.arange(nv))
@@ -65,14 +69,14 @@ class SchemeRows:
         rv, rq, ra = rg[:, 0], rg[:, 1], rg[:, 2]
         c0 = lambda b: L.cols(b, nv)[:-1]  # noqa: E731
         c1 = lambda b: L.cols(b, nv)[1:]  # noqa: E731
-        entries = [
+        entries: list[tuple[str, np.ndarray, np.ndarray, float | np.ndarray]] = [
             ("ga_v_v1", rv, c1("v"), 1.0),
             ("ga_v_v0", rv, c0("v"), -1.0),
-            ("ga_v_a0", rv, c0("a"), -(1 - g) * h),
-            ("ga_v_a1", rv, c1("a"), -g * h),
-            ("ga_q_v0", rq, c0("v"), -h),
-            ("ga_q_a0", rq, c0("a"), -(0.5 - s.beta) * h**2),
-            ("ga_q_a1", rq, c1("a"), -s.beta * h**2),
+            ("ga_v_a0", rv, c0("a"), -va0),
+            ("ga_v_a1", rv, c1("a"), -va1),
+            ("ga_q_v0", rq, c0("v"), -qv0),
+            ("ga_q_a0", rq, c0("a"), -qa0),
+            ("ga_q_a1", rq, c1("a"), -qa1),
             ("ga_a_a1", ra, c1("a"), 1 - s.alpha_m),
             ("ga_a_a0", ra, c0("a"), s.alpha_m),
             ("ga_a_qdd1", ra, c1("qdd"), -(1 - s.alpha_f)),
@@ -129,16 +133,15 @@ class SchemeRows:
     def ga_residual(self, z: dict[str, np.ndarray], ggl: np.ndarray | None = None) -> np.ndarray:
         """The generalized-α residuals of every interval, shape (N − 1, 3, nv)."""
         s = self.scheme
-        h = self.hk[:, None]
+        va0, va1, qv0, qa0, qa1 = self._columns()
         q, v, qdd, a = z["q"], z["v"], z["qdd"], z["a"]
-        g = self.gamma_k[:, None]
-        rv = v[1:] - v[:-1] - (1 - g) * h * a[:-1] - g * h * a[1:]
+        rv = v[1:] - v[:-1] - va0 * a[:-1] - va1 * a[1:]
         if self.layout.euclidean:
             dq = q[1:] - q[:-1]
         else:
             model = self.system.model
             dq = np.array([pin.difference(model, q[k], q[k + 1]) for k in range(self.layout.N - 1)])
-        rq = dq - h * v[:-1] - (0.5 - s.beta) * h**2 * a[:-1] - s.beta * h**2 * a[1:]
+        rq = dq - qv0 * v[:-1] - qa0 * a[:-1] - qa1 * a[1:]
         if ggl is not None:
             rq = rq - ggl
         ra = (1 - s.alpha_m) * a[1:] + s.alpha_m * a[:-1] - (1 - s.alpha_f) * qdd[1:] - s.alpha_f * qdd[:-1]
