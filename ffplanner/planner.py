@@ -14,6 +14,7 @@ from ffplanner.analysis.refine import MIN_SPLIT, fitted_rates, halved, refined_g
 from ffplanner.analysis.refine_reasons import (
     RESOLVED,
     cap_reason,
+    deflection_note,
     failed_level_reason,
     fastest_mode,
     given_grid_note,
@@ -184,7 +185,7 @@ def plan(
             if coarser is None:
                 if len(levels) > 1:
                     tried = ", ".join(f"{lv.nodes} ({lv.status})" for lv in levels)
-                    law = time_law_note(osc, problem.reference, result.t)
+                    law = time_law_note(osc, problem.reference, result.t) + deflection_note(horizon)
                     _log.warning("no level of the refinement converged without oscillation: %s%s", tried, law)
                 return result
             if pursuit.best is not None:
@@ -224,7 +225,7 @@ def plan(
                 max(kept_est.estimated_output_error.values()),
                 accuracy,
                 advice,
-            )
+            ) + deflection_note(horizon)
             _log.warning("%s", why_kept)
             kept.status = Status.UNRESOLVED
             kept.info.refinement_levels = result.info.refinement_levels

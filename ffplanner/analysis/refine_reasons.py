@@ -10,6 +10,7 @@ import numpy as np
 
 from ffplanner.analysis.accuracy import AccuracyOptions
 from ffplanner.analysis.defects import MAX_SUBSTEPS
+from ffplanner.analysis.zero_dynamics import HorizonAdvice
 
 #: steps resolve a zero-dynamics mode of rate ω when h ω <= this
 RESOLVED = 0.5
@@ -91,6 +92,14 @@ def time_law_note(oscillating, reference, t: np.ndarray) -> str:
         "and the quintic time law's jerk jumps: a law with zero jerk there (time_law: septic) "
         "excites the fast modes less"
     )
+
+
+def deflection_note(advice: HorizonAdvice | None) -> str:
+    """``"; …"`` when the rigid motion bends an elastic joint by more than
+    :data:`~ffplanner.analysis.deflection.LARGE_DEFLECTION` (``advice.deflection``), else
+    ``""``: the likeliest reason no level converged (docs/accuracy.md, "Large deflections")."""
+    d = None if advice is None else advice.deflection
+    return f"; {d.note()}" if d is not None and d.large else ""
 
 
 def cap_reason(acc: AccuracyOptions, levels: int, nodes: int, elapsed: float) -> str | None:

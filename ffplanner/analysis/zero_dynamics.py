@@ -33,12 +33,13 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 import scipy.linalg as sla
 
+from ffplanner.analysis.deflection import Deflection, check_deflection
 from ffplanner.errors import FFPlannerError
 
 _log = logging.getLogger(__name__)
@@ -230,6 +231,8 @@ class HorizonAdvice:
         start, end: zero dynamics at the first and last configuration.
         pre, post: suggested durations [s] (``n_time_constants`` time constants).
         n_time_constants: the multiple used.
+        deflection: the rigid motion's largest quasi-static elastic deflection
+            (:mod:`ffplanner.analysis.deflection`), checked with the advice.
     """
 
     start: ZeroDynamics
@@ -237,6 +240,7 @@ class HorizonAdvice:
     pre: float
     post: float
     n_time_constants: float
+    deflection: Deflection | None = None
 
     def as_dict(self) -> dict:
         def ev(z: ZeroDynamics) -> list[list[float]]:
@@ -250,6 +254,7 @@ class HorizonAdvice:
             "suggested_pre": self.pre,
             "suggested_post": self.post,
             "n_time_constants": self.n_time_constants,
+            "deflection": None if self.deflection is None else self.deflection.as_dict(),
         }
 
 
@@ -288,7 +293,9 @@ def check_horizon(
         x0: the initial iterate (the rigid guess gives the start/end configurations).
 
     Returns:
-        the advice, or ``None`` when the zero dynamics is not defined for the system.
+        the advice, with the rigid motion's elastic deflection (warned about when large,
+        :func:`ffplanner.analysis.deflection.check_deflection`), or ``None`` when the zero
+        dynamics is not defined for the system.
     """
     z = nlp.split(x0)
     try:
@@ -353,4 +360,4 @@ def check_horizon(
             adv.pre,
             adv.post,
         )
-    return adv
+    return replace(adv, deflection=check_deflection(nlp, x0))
