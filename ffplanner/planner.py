@@ -342,7 +342,7 @@ def _solve_level(
         # pre/post-actuation long enough? (warns); a warm start carries its own advice
         from ffplanner.analysis.zero_dynamics import check_horizon
 
-        nlp.horizon_advice = check_horizon(nlp, x0)
+        nlp.horizon_advice = check_horizon(nlp, x0, rigid=warm is None)
     sequence: list[dict] = []
     if sequence_cold and warm is None and nlp.N > _SEQUENCE_NODES and nlp.horizon_advice is not None:
         if mode_step(nlp.horizon_advice.as_dict(), np.asarray(nlp.t)) > _SEQUENCE_STIFF:

@@ -110,3 +110,11 @@ def test_soft_fast_chain_warned(tmp_path, caplog):
         advice7 = check_horizon(*_nlp(chain7))
     assert not advice7.deflection.large and deflection_note(advice7) == ""
     assert not [r for r in caplog.records if r.name == "ffplanner.analysis.deflection"]
+
+
+def test_not_on_a_warm_start(two_links):
+    """A warm start's plan is not the rigid motion: the advice it gets has no deflection."""
+    _, task = two_links
+    nlp, x0 = _nlp(task)
+    assert check_horizon(nlp, x0).deflection is not None
+    assert check_horizon(nlp, x0, rigid=False).deflection is None

@@ -29,11 +29,14 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 _log = logging.getLogger(__name__)
 
 #: the quasi-static deflection [rad or m] above which :func:`check_deflection` warns
 LARGE_DEFLECTION = 0.25
+#: nodes evaluated at most (a stride over finer grids: the loads are smooth in time)
+MAX_NODES = 256
 
 
 @dataclass(frozen=True)
@@ -88,18 +91,22 @@ class Deflection:
 
 
 def deflection(nlp, x0: np.ndarray) -> Deflection | None:
-    """The largest quasi-static deflection along the iterate ``x0`` (the rigid guess) of
-    ``nlp``; ``None`` without elastic joints or without a motion phase."""
+    """The largest quasi-static deflection along the rigid guess ``x0`` of ``nlp``, over
+    the nodes that move (at most :data:`MAX_NODES` of them, evenly strided); ``None``
+    without elastic joints or without motion."""
     system = nlp.system
     elastic = np.flatnonzero(np.asarray(system.K) > 0)
-    if len(elastic) == 0 or nlp.horizon.motion <= 0:
-        return None
     z = nlp.split(x0)
-    zero = np.zeros(system.nv)
+    moving = np.flatnonzero(np.any(z["v"] != 0, axis=1) | np.any(z["qdd"] != 0, axis=1))
+    if len(elastic) == 0 or len(moving) == 0:
+        return None
+    nodes = moving[:: -(-len(moving) // MAX_NODES)]
+    model, data = system.model, system.data
     load = np.array(
         [
-            system.inverse_dynamics(q, v, a)[elastic] - system.inverse_dynamics(q, zero, zero)[elastic]
-            for q, v, a in zip(z["q"], z["v"], z["qdd"], strict=True)
+            pin.rnea(model, data, z["q"][k], z["v"][k], z["qdd"][k])[elastic]
+            - pin.computeGeneralizedGravity(model, data, z["q"][k])[elastic]
+            for k in nodes
         ]
     )
     defl = np.abs(load) / np.asarray(system.K)[elastic]
@@ -107,8 +114,8 @@ def deflection(nlp, x0: np.ndarray) -> Deflection | None:
     return Deflection(
         joint=system.coordinate_names[elastic[j]],
         value=float(defl[k, j]),
-        unit=_unit(system.model, int(elastic[j])),
-        time=float(nlp.t[k]),
+        unit=_unit(model, int(elastic[j])),
+        time=float(nlp.t[nodes[k]]),
         stiffness=float(system.K[elastic[j]]),
         motion=float(nlp.horizon.motion),
     )

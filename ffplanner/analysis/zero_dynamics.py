@@ -283,7 +283,7 @@ def suggest_horizon(
 
 
 def check_horizon(
-    nlp, x0: np.ndarray, n_time_constants: float = 5.0, warn_below: float = 0.6
+    nlp, x0: np.ndarray, n_time_constants: float = 5.0, warn_below: float = 0.6, rigid: bool = True
 ) -> HorizonAdvice | None:
     """Log a warning when the task's pre/post-actuation is shorter than ``warn_below``
     times the suggestion (default: 3 time constants, a residual of ``e⁻³ ≈ 5 %``).
@@ -291,6 +291,8 @@ def check_horizon(
     Args:
         nlp: the transcription (its horizon and system).
         x0: the initial iterate (the rigid guess gives the start/end configurations).
+        rigid: ``x0`` is the rigid guess, along which the elastic deflection is checked
+            (not a warm start's plan).
 
     Returns:
         the advice, with the rigid motion's elastic deflection (warned about when large,
@@ -360,4 +362,4 @@ def check_horizon(
             adv.pre,
             adv.post,
         )
-    return replace(adv, deflection=check_deflection(nlp, x0))
+    return replace(adv, deflection=check_deflection(nlp, x0)) if rigid else adv
