@@ -24,6 +24,7 @@ from ffplanner.analysis.refine_reasons import (
     unresolved_reason,
 )
 from ffplanner.analysis.targets import TargetPursuit
+from ffplanner.cold_start import ContinuationBudget, continued, sequenced_start
 from ffplanner.errors import ConfigError
 from ffplanner.model.absolute import AbsoluteSystem
 from ffplanner.problem.task import Problem, Task
@@ -127,13 +128,14 @@ def plan(
     oscillating: list[tuple[int, float, float]] = []
     failed: list[np.ndarray] = []  # the grids whose SQP failed
     pursuit = TargetPursuit()  # the levels within the tolerance, short of the targets
+    budget = ContinuationBudget() if (solver or SQPOptions()).path_continuation else None
     while True:
         if level_callback is not None:
             hz = problem.reference.horizon
             level_callback(len(levels), hz.nodes, bool(np.ptp(hz.steps) <= 1e-9 * hz.step))
         # only the task's own grid is sequenced: after a failed level its coarser sub-grids
         # are the grids just seen to fail
-        result, nlp, x = _solve_level(problem, options, solver, callback, warm, horizon, not levels)
+        result, nlp, x = _solve_level(problem, options, solver, callback, warm, horizon, not levels, budget)
         advice, horizon = result.info.zero_dynamics, nlp.horizon_advice
         if not result.converged:
             failed.append(np.asarray(result.t))
@@ -314,22 +316,27 @@ def _estimate(system, result: Result, acc: AccuracyOptions):
 
 
 # a cold start on a grid of more than _SEQUENCE_NODES nodes whose longest step times the
-# fastest zero-dynamics mode exceeds _SEQUENCE_STIFF is solved on every _SEQUENCE_STRIDE-th
-# node first, and started from that plan (mesh sequencing): from the rigid guess the SQP
-# on such a grid wandered off to a stationary point 20 % above the optimum (docs/solver.md);
-# every fourth node was too coarse, its plan an artefact that oscillates
+# fastest zero-dynamics mode exceeds _SEQUENCE_STIFF is started from the plan of a
+# coarser sub-grid (ffplanner.cold_start.sequenced_start)
 _SEQUENCE_NODES = 600
 _SEQUENCE_STIFF = 0.25
-_SEQUENCE_STRIDE = 2
 
 
 def _solve_level(
-    problem: Problem, options, solver, callback, warm: WarmStart | None, horizon=None, sequence_cold=True
+    problem: Problem,
+    options,
+    solver,
+    callback,
+    warm: WarmStart | None,
+    horizon=None,
+    sequence_cold=True,
+    budget: ContinuationBudget | None = None,
 ):
     """Build, guess (the rigid guess, the coarser plan interpolated, or for a stiff fine
-    grid the plan of a coarser sub-grid unless ``sequence_cold`` is false), solve.
-    ``horizon``: the zero-dynamics advice of an earlier grid of the same task (computed,
-    and warned about, once)."""
+    grid the plan of a coarser sub-grid unless ``sequence_cold`` is false), solve; from
+    the rigid guess, a failed solve is tried again by path continuation while ``budget``
+    allows (:mod:`ffplanner.cold_start`). ``horizon``: the zero-dynamics advice of an
+    earlier grid of the same task (computed, and warned about, once)."""
     t0 = time.perf_counter()
     nlp = build(problem, options)
     if warm is None:
@@ -343,61 +350,32 @@ def _solve_level(
         from ffplanner.analysis.zero_dynamics import check_horizon
 
         nlp.horizon_advice = check_horizon(nlp, x0, rigid=warm is None)
+
+    def level(p: Problem, w: WarmStart | None, cont: ContinuationBudget | None = budget):
+        return _solve_level(p, options, solver, callback, w, nlp.horizon_advice, True, cont)
+
     sequence: list[dict] = []
     if sequence_cold and warm is None and nlp.N > _SEQUENCE_NODES and nlp.horizon_advice is not None:
         if mode_step(nlp.horizon_advice.as_dict(), np.asarray(nlp.t)) > _SEQUENCE_STIFF:
-            x0 = _sequenced_start(problem, options, solver, callback, nlp, x0, sequence)
+            x0 = sequenced_start(problem, level, nlp, x0, sequence)
     setup = time.perf_counter() - t0
-    _log.info(
-        "NLP: %d variables, %d equality rows, %d inequality rows; setup %.3f s",
-        nlp.n,
-        nlp.n_eq,
-        nlp.n_in,
-        setup,
-    )
+    sizes = (nlp.n, nlp.n_eq, nlp.n_in)
+    _log.info("NLP: %d variables, %d equality rows, %d inequality rows; setup %.3f s", *sizes, setup)
     res = sqp.solve(nlp, x0, solver, callback=callback)
-    result = make_result(nlp, res, setup)
+    result, x = make_result(nlp, res, setup), res.x
     if sequence:
         result.info.continuation = sequence
-    return result, nlp, res.x
-
-
-def _sequenced_start(problem: Problem, options, solver, callback, nlp, x0, sequence: list[dict]):
-    """The start for ``nlp`` from the plan on every ``_SEQUENCE_STRIDE``-th node of its grid
-    (itself sequenced when still fine and stiff), or ``x0`` when that plan did not converge
-    or its controls oscillate; ``sequence`` gets one record per coarser solve."""
-    t = np.asarray(nlp.t)
-    coarse_t = (
-        t[::_SEQUENCE_STRIDE]
-        if (len(t) - 1) % _SEQUENCE_STRIDE == 0
-        else np.append(t[::_SEQUENCE_STRIDE], t[-1])
-    )
-    coarse, c_nlp, c_x = _solve_level(
-        problem.with_grid(coarse_t), options, solver, callback, None, nlp.horizon_advice
-    )
-    sequence.extend(coarse.info.continuation or [])
-    _, osc = oscillations(coarse.t, coarse.u, list(c_nlp.system.actuated), AccuracyOptions().zigzag_limit)
-    usable = coarse.converged and not osc
-    sequence.append(
-        {
-            "nodes": len(coarse_t),
-            "iterations": coarse.iterations,
-            "status": coarse.status.value,
-            "oscillates": bool(osc),
-            "used": usable,
-            "solve_time_s": coarse.timings["solve_time_s"],
-        }
-    )
-    _log.info(
-        "sequenced start: %d nodes %s in %d iterations%s",
-        len(coarse_t),
-        coarse.status.value,
-        coarse.iterations,
-        "" if usable else " (not used: the rigid guess instead)",
-    )
-    if not usable:
-        return x0
-    return WarmStart.from_iterate(c_nlp, c_x).iterate(nlp)
+    advice = None if nlp.horizon_advice is None else nlp.horizon_advice.as_dict()
+    resolved = mode_step(advice, np.asarray(nlp.t))
+    if budget is not None and warm is None and result.status in _RETRY and budget.allows(nlp.N, resolved):
+        _log.info("the SQP stopped (%s) from the rigid guess: path continuation", result.status.value)
+        steps: list[dict] = []
+        failed_s = result.timings["solve_time_s"]
+        got = continued(problem, lambda p, w: level(p, w, None), failed_s, budget, steps)
+        if got is not None:
+            result, nlp, x = got
+        result.info.path_continuation = steps
+    return result, nlp, x
 
 
 # an optimizing pass is solved only when it saves at least this fraction of the nodes,

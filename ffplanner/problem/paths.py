@@ -367,12 +367,18 @@ class Reference:
         paths: one path per output, in the order of the system's outputs.
         law: the time law of the motion phase.
         horizon: pre/motion/post durations.
+        extent: the fraction of the paths' travel the outputs make, from their start
+            point: ``y_start + extent (y(t) − y_start)`` [-], in (0, 1]; 1 is the task
+            (a smaller one is a step of the path continuation, docs/solver.md).
     """
 
-    def __init__(self, paths: list[PathShape], law: TimeLaw, horizon: Horizon) -> None:
+    def __init__(self, paths: list[PathShape], law: TimeLaw, horizon: Horizon, extent: float = 1.0) -> None:
+        if not 0.0 < extent <= 1.0:
+            raise ConfigError(f"got {extent!r}", field="reference.extent", expected="0 < extent <= 1")
         self.paths = list(paths)
         self.law = law
         self.horizon = horizon
+        self.extent = float(extent)
         self.dim = sum(p.dim for p in self.paths)
         for i, p in enumerate(self.paths):
             if p.timed and abs(p.t_span - horizon.motion) > 1e-9 * max(1.0, horizon.motion):
@@ -406,4 +412,16 @@ class Reference:
             ys.append(pv)
             yds.append(dp * ds[:, None])
             ydds.append(ddp * ds[:, None] ** 2 + dp * dds[:, None])
-        return np.hstack(ys), np.hstack(yds), np.hstack(ydds)
+        y, yd, ydd = np.hstack(ys), np.hstack(yds), np.hstack(ydds)
+        if self.extent == 1.0:
+            return y, yd, ydd
+        start = Reference(self.paths, self.law, self.horizon)(np.zeros(1))[0]
+        return start + self.extent * (y - start), self.extent * yd, self.extent * ydd
+
+    def with_horizon(self, horizon: Horizon) -> Reference:
+        """The same paths, law and extent over ``horizon``."""
+        return Reference(self.paths, self.law, horizon, self.extent)
+
+    def with_extent(self, extent: float) -> Reference:
+        """The same reference with ``extent`` of the paths' travel (see the class)."""
+        return Reference(self.paths, self.law, self.horizon, extent)

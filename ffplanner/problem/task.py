@@ -65,12 +65,16 @@ class Problem:
     def with_nodes(self, nodes: int) -> Problem:
         """The same problem on a uniform grid of ``nodes`` nodes."""
         hz = replace(self.reference.horizon, nodes=nodes, grid=None)
-        return replace(self, reference=Reference(self.reference.paths, self.reference.law, hz))
+        return replace(self, reference=self.reference.with_horizon(hz))
 
     def with_grid(self, times: np.ndarray) -> Problem:
         """The same problem on the node times ``times`` [s] (0 … T, strictly increasing)."""
-        hz = self.reference.horizon.with_grid(times)
-        return replace(self, reference=Reference(self.reference.paths, self.reference.law, hz))
+        return replace(self, reference=self.reference.with_horizon(self.reference.horizon.with_grid(times)))
+
+    def with_extent(self, extent: float) -> Problem:
+        """The same problem with ``extent`` (0 < extent ≤ 1) of its paths' travel
+        (:class:`~ffplanner.problem.paths.Reference`)."""
+        return replace(self, reference=self.reference.with_extent(extent))
 
 
 @dataclass

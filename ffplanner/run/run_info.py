@@ -104,6 +104,8 @@ class RunInfo:
         refinement_levels: one record per grid refinement level.
         continuation: one record per coarser solve that gave a fine grid's start (mesh
             sequencing; nodes, iterations, status, oscillates, used, solve_time_s).
+        path_continuation: one record per solve of a path continuation after the SQP
+            failed from the rigid guess (extent, nodes, iterations, status, solve_time_s).
         extra: keys this version does not know (kept as read).
     """
 
@@ -143,6 +145,7 @@ class RunInfo:
     beta: list[list[float]] | None = None
     refinement_levels: list[dict[str, Any]] | None = None
     continuation: list[dict[str, Any]] | None = None
+    path_continuation: list[dict[str, Any]] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -201,6 +204,7 @@ _OMITTED_WHEN_NONE = frozenset(
         "beta",
         "refinement_levels",
         "continuation",
+        "path_continuation",
     }
 )
 
@@ -316,7 +320,7 @@ _CHECKS = {
     **dict.fromkeys(["nodes", "minimal_nq"], _integer),
     **dict.fromkeys(["consistent_start", "stabilized"], _flag),
     **dict.fromkeys(["overrides", "zero_dynamics", "body_coordinates", "versions", "solver"], _mapping),
-    **dict.fromkeys(["closures", "refinement_levels", "continuation"], _list),
+    **dict.fromkeys(["closures", "refinement_levels", "continuation", "path_continuation"], _list),
     "package_dirs": _strings,
     "output_frames": _frames,
     "plane": _plane,

@@ -120,6 +120,10 @@ class SQPOptions:
             :mod:`ffplanner.solvers.qp_basis`), ``"nullspace"`` (the basis solve + a dense reduced
             QP for the bounds, :mod:`ffplanner.solvers.qp_bounds`), ``"kkt"`` (banded KKT LU) or
             ``"proxsuite"`` (sparse ProxSuite; see :mod:`ffplanner.solvers.qp`).
+        path_continuation: when the SQP fails from the rigid guess, the planner solves
+            the level again with part of the paths' travel first
+            (:func:`ffplanner.cold_start.continued`; a setting of the planner's, not of
+            :func:`ffplanner.solvers.sqp.solve`).
     """
 
     max_iterations: int = 50
@@ -148,6 +152,7 @@ class SQPOptions:
     min_step: float = 1e-8
     qp_backend: str = "auto"
     second_order_correction: bool = True
+    path_continuation: bool = True
 
     def __post_init__(self) -> None:
         for name in ("max_iterations", "acceptable_iterations", "switch_after", "stall_iterations"):
@@ -176,6 +181,7 @@ class SQPOptions:
             "damping",
             "line_search",
             "second_order_correction",
+            "path_continuation",
         ):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(
