@@ -334,3 +334,23 @@ def test_a_pattern_on_which_no_basis_holds_goes_to_the_kkt_lu_at_once(serial_qp)
     fresh = BasisQP(nlp.var_node, nlp.row_node, cache=BasisCache())  # another cache: basis again
     fresh.solve(H, g, A, b)
     assert fresh.basis_solves == 1
+    # the refusal belongs to the model that made it: another model with the same pattern
+    # (another chain of as many links) still picks a basis
+    other = BasisQP(nlp.var_node, nlp.row_node, cache=cache, scope=b"another model")
+    other.solve(H, g, A, b)
+    assert other.basis_solves == 1 and cache.refused(key) and not cache.refused(key, b"another model")
+
+
+def test_model_digest_follows_the_values():
+    """The refusals' scope: the same model gives the same digest, a changed spring or
+    damper another one."""
+    from factories import serial_task
+
+    from ffplanner.model.digest import model_digest
+    from ffplanner.problem.parameters import apply_parameters
+
+    task = serial_task()
+    d0 = model_digest(task.problem.system)
+    assert model_digest(serial_task().problem.system) == d0
+    for change in ({"stiffness.joint3": 55.0}, {"damping.joint3": 0.2}):
+        assert model_digest(apply_parameters(task, change).problem.system) != d0

@@ -39,6 +39,7 @@ class Toy:
         self.row_node = np.zeros(m, dtype=int)
         self.options = SimpleNamespace(hessian=hessian)
         self.exact_hessian_available = True
+        self.model_digest = b"toy"
         self.gn_reg = gn_reg
         self.exact_calls = 0
 
@@ -346,7 +347,12 @@ def test_basis_qp_inertia_correction_makes_the_reduced_hessian_positive_definite
 def test_curvature_loop_corrects_a_backend_that_cannot_tell_the_inertia():
     H, g, A, b = _indefinite_qp()
     nlp = SimpleNamespace(
-        C=sp.csr_matrix((0, 4)), var_node=np.array([0, 0, 1, 1]), row_node=np.array([0, 1]), n=4, n_eq=2
+        C=sp.csr_matrix((0, 4)),
+        var_node=np.array([0, 0, 1, 1]),
+        row_node=np.array([0, 1]),
+        n=4,
+        n_eq=2,
+        model_digest=b"toy",
     )
     qps = QPBackends(nlp, "kkt")
     Hd0 = with_diagonal(H, 0.0)
@@ -362,7 +368,12 @@ def test_curvature_loop_corrects_a_backend_that_cannot_tell_the_inertia():
 def test_one_backend_object_per_hessian_pattern():
     H, g, A, b = _indefinite_qp()
     nlp = SimpleNamespace(
-        C=sp.csr_matrix((0, 4)), var_node=np.array([0, 0, 1, 1]), row_node=np.array([0, 1]), n=4, n_eq=2
+        C=sp.csr_matrix((0, 4)),
+        var_node=np.array([0, 0, 1, 1]),
+        row_node=np.array([0, 1]),
+        n=4,
+        n_eq=2,
+        model_digest=b"toy",
     )
     qps = QPBackends(nlp, "kkt")
     other = sp.csc_matrix(np.diag([2.0, 1.0, 1.0, 3.0]) + np.eye(4, k=1) + np.eye(4, k=-1))

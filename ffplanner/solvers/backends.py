@@ -23,7 +23,8 @@ from ffplanner.solvers.qp_bounds import BoundsQP
 class QPStructure:
     """What a backend is built for: ``var_node`` (n,) and ``row_node`` (m,) give the node
     of each unknown and equality row; ``n_in`` inequality rows; ProxSuite's settings
-    ``eps_abs``, ``mu_eq``, ``max_iter``."""
+    ``eps_abs``, ``mu_eq``, ``max_iter``; ``scope``: the model's digest, for the basis
+    cache's refusals (:func:`~ffplanner.model.digest.model_digest`)."""
 
     var_node: np.ndarray
     row_node: np.ndarray
@@ -31,12 +32,13 @@ class QPStructure:
     eps_abs: float = 1e-9
     mu_eq: float = 1e-9
     max_iter: int = 1000
+    scope: bytes = b""
 
 
 #: backend name → constructor for a :class:`QPStructure`
 REGISTRY: dict[str, Callable[[QPStructure], QPBackend]] = {
-    "basis": lambda s: BasisQP(s.var_node, s.row_node),
-    "nullspace": lambda s: BoundsQP(s.var_node, s.row_node, s.n_in),
+    "basis": lambda s: BasisQP(s.var_node, s.row_node, scope=s.scope),
+    "nullspace": lambda s: BoundsQP(s.var_node, s.row_node, s.n_in, scope=s.scope),
     "kkt": lambda s: KKTQP(s.var_node, s.row_node),
     "proxsuite": lambda s: ProxSuiteQP(
         len(s.var_node), len(s.row_node), s.n_in, s.eps_abs, s.mu_eq, s.max_iter

@@ -44,7 +44,12 @@ class BasisCache:
     one QP backend per Hessian pattern, and the Gauss–Newton and exact models share the
     Jacobian, so the second one would otherwise try and fail the same picks again (on a
     stiff chain, where ``A_B`` is too ill-conditioned, each failed try costs a null-space
-    pick and a discarded solve). A refusal only sends those QPs to the KKT LU.
+    pick and a discarded solve). A refusal only sends those QPs to the KKT LU. It is kept
+    per pattern *and model* (the ``scope`` of :meth:`refuse`, :func:`ffplanner.model.digest.model_digest`):
+    whether ``A_B`` is too ill-conditioned depends on the model's values, and another
+    task with the same pattern must not inherit it (a 9-link chain with c = 9 N m/rad
+    made a later one with c = 5 go to the KKT LU, where its SQP failed; alone it
+    converges, docs/qp-basis.md).
     """
 
     def __init__(self, size: int = 32) -> None:
@@ -87,15 +92,16 @@ class BasisCache:
         with self._lock:
             self._picks.pop(key, None)
 
-    def refuse(self, key: bytes) -> None:
-        """Remember that no basis holds for this pattern (its QPs go to the KKT LU)."""
+    def refuse(self, key: bytes, scope: bytes = b"") -> None:
+        """Remember that no basis holds for this pattern with the model ``scope`` (its
+        QPs go to the KKT LU)."""
         with self._lock:
             self._picks.pop(key, None)
-            self._remember(self._refused, key, None)
+            self._remember(self._refused, key + scope, None)
 
-    def refused(self, key: bytes) -> bool:
+    def refused(self, key: bytes, scope: bytes = b"") -> bool:
         with self._lock:
-            return key in self._refused
+            return key + scope in self._refused
 
     def clear(self) -> None:
         with self._lock:

@@ -85,6 +85,8 @@ class BasisQP:
         seed: seed of the random vectors that span the null space.
         cache: where the first QP looks for a basis picked before for the same pattern
             (and where new picks go); ``None``: pick afresh.
+        scope: the model's digest (:func:`~ffplanner.model.digest.model_digest`):
+            a pattern refused for one model is not refused for another.
         compiled: use the compiled band LU and, on its factors, the compiled reduction and
             step (:mod:`ffplanner.solvers.basis_kernels`) when the extension is built.
 
@@ -104,6 +106,7 @@ class BasisQP:
         seed: int = 0,
         cache: BasisCache | None = BASIS_CACHE,
         compiled: bool = True,
+        scope: bytes = b"",
     ) -> None:
         self.var_node = np.asarray(var_node)
         self.row_node = np.asarray(row_node)
@@ -113,6 +116,7 @@ class BasisQP:
         self.residual_tol = residual_tol
         self._seed = seed
         self.cache = cache
+        self.scope = scope
         self.basis: Basis | None = None
         self._key: bytes | None = None
         self._sig: tuple | None = None
@@ -187,7 +191,7 @@ class BasisQP:
                 self._key = self.cache.key(self.var_node, self.row_node, A)
                 cached = self.cache.get(self._key)
                 # no basis held for this pattern before: straight to the KKT LU
-                self.usable = not self.cache.refused(self._key)
+                self.usable = not self.cache.refused(self._key, self.scope)
             if self.usable and cached is not None:
                 self._use(A, cached)
                 self.cached_pick = True
@@ -213,7 +217,7 @@ class BasisQP:
             # no basis holds: this pattern stays with the KKT LU (in later solves too)
             self.usable = False
             if self.cache is not None and self._key is not None:
-                self.cache.refuse(self._key)
+                self.cache.refuse(self._key, self.scope)
         if self.usable and sol.status == "solved":
             free = self._free_by_null_space(A)
             if free is not None:

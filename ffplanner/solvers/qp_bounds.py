@@ -51,12 +51,19 @@ class BoundsQP:
         n_in: number of inequality rows.
         feas_tol: accepted bound violation of the step [units of the rows].
         seed: seed of the random vectors that span the null space.
+        scope: the model's digest, for the basis cache's refusals.
     """
 
     def __init__(
-        self, var_node: np.ndarray, row_node: np.ndarray, n_in: int, feas_tol: float = 1e-11, seed: int = 0
+        self,
+        var_node: np.ndarray,
+        row_node: np.ndarray,
+        n_in: int,
+        feas_tol: float = 1e-11,
+        seed: int = 0,
+        scope: bytes = b"",
     ) -> None:
-        self.eq = BasisQP(var_node, row_node)  # equality solves (basis, or KKT LU)
+        self.eq = BasisQP(var_node, row_node, scope=scope)  # equality solves (basis, or KKT LU)
         self.n, self.m, self.n_in = len(var_node), len(row_node), n_in
         self.feas_tol = feas_tol
         self.rng = np.random.default_rng(seed)

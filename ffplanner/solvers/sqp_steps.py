@@ -24,7 +24,8 @@ class QPBackends:
     them must neither reuse a stale structure nor rebuild it every time.
 
     Args:
-        nlp: the NLP (``var_node``, ``row_node``, ``n``, ``n_eq``, ``C``).
+        nlp: the NLP (``var_node``, ``row_node``, ``n``, ``n_eq``, ``C``, and
+            ``model_digest``, which scopes the basis cache's refusals).
         backend: ``"auto"``, ``"basis"``, ``"nullspace"``, ``"kkt"`` or ``"proxsuite"``.
         eps_abs, mu_eq, max_iter: ProxSuite's settings.
     """
@@ -38,11 +39,14 @@ class QPBackends:
         self.settings = (eps_abs, mu_eq, max_iter)
         self._qps: dict[tuple, QPBackend] = {}
         self.time_s = 0.0
+        self.scope = nlp.model_digest
 
     def _make(self) -> QPBackend:
         nlp = self.nlp
         eps_abs, mu_eq, max_iter = self.settings
-        structure = QPStructure(nlp.var_node, nlp.row_node, nlp.C.shape[0], eps_abs, mu_eq, max_iter)
+        structure = QPStructure(
+            nlp.var_node, nlp.row_node, nlp.C.shape[0], eps_abs, mu_eq, max_iter, self.scope
+        )
         return make_backend(self.backend, structure)
 
     @property

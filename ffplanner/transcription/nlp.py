@@ -36,6 +36,7 @@ import scipy.sparse as sp
 
 from ffplanner.analysis.zero_dynamics import HorizonAdvice
 from ffplanner.errors import ConfigError
+from ffplanner.model.digest import model_digest
 from ffplanner.transcription.cost import Cost
 from ffplanner.transcription.data import NLPData
 from ffplanner.transcription.layout import NodeLayout, RowLayout
@@ -155,6 +156,8 @@ class NLP:
         self.massless = np.asarray(system.massless_v, dtype=int)
         # the zero-dynamics advice on the pre/post-actuation, set by the planner
         self.horizon_advice: HorizonAdvice | None = None
+        # the model's values, digested: the QP backends' basis refusals hold per model
+        self.model_digest = model_digest(system)
         self.cost = Cost(
             system,
             problem.objectives,
