@@ -344,9 +344,9 @@ def test_basis_qp_inertia_correction_makes_the_reduced_hessian_positive_definite
     assert lenient.regularization == 0.0
 
 
-def test_curvature_loop_corrects_a_backend_that_cannot_tell_the_inertia():
-    H, g, A, b = _indefinite_qp()
-    nlp = SimpleNamespace(
+def _two_node_structure():
+    """What QPBackends reads of an NLP, for the 4-unknown, 2-row QP of _indefinite_qp."""
+    return SimpleNamespace(
         C=sp.csr_matrix((0, 4)),
         var_node=np.array([0, 0, 1, 1]),
         row_node=np.array([0, 1]),
@@ -354,6 +354,11 @@ def test_curvature_loop_corrects_a_backend_that_cannot_tell_the_inertia():
         n_eq=2,
         model_digest=b"toy",
     )
+
+
+def test_curvature_loop_corrects_a_backend_that_cannot_tell_the_inertia():
+    H, g, A, b = _indefinite_qp()
+    nlp = _two_node_structure()
     qps = QPBackends(nlp, "kkt")
     Hd0 = with_diagonal(H, 0.0)
     first = qps.solve(Hd0, g, A, -b)
@@ -367,14 +372,7 @@ def test_curvature_loop_corrects_a_backend_that_cannot_tell_the_inertia():
 
 def test_one_backend_object_per_hessian_pattern():
     H, g, A, b = _indefinite_qp()
-    nlp = SimpleNamespace(
-        C=sp.csr_matrix((0, 4)),
-        var_node=np.array([0, 0, 1, 1]),
-        row_node=np.array([0, 1]),
-        n=4,
-        n_eq=2,
-        model_digest=b"toy",
-    )
+    nlp = _two_node_structure()
     qps = QPBackends(nlp, "kkt")
     other = sp.csc_matrix(np.diag([2.0, 1.0, 1.0, 3.0]) + np.eye(4, k=1) + np.eye(4, k=-1))
     a = qps.solve(H, g, A, b)
