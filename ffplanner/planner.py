@@ -354,20 +354,29 @@ def _solve_level(
     def level(p: Problem, w: WarmStart | None, cont: ContinuationBudget | None = budget):
         return _solve_level(p, options, solver, callback, w, nlp.horizon_advice, True, cont)
 
+    def stiff() -> float:
+        """The grid's longest step times the fastest zero-dynamics mode (0 without advice)."""
+        advice = nlp.horizon_advice
+        return mode_step(None if advice is None else advice.as_dict(), np.asarray(nlp.t))
+
     sequence: list[dict] = []
     if sequence_cold and warm is None and nlp.N > _SEQUENCE_NODES and nlp.horizon_advice is not None:
-        if mode_step(nlp.horizon_advice.as_dict(), np.asarray(nlp.t)) > _SEQUENCE_STIFF:
+        if stiff() > _SEQUENCE_STIFF:
             x0 = sequenced_start(problem, level, nlp, x0, sequence)
     setup = time.perf_counter() - t0
-    sizes = (nlp.n, nlp.n_eq, nlp.n_in)
-    _log.info("NLP: %d variables, %d equality rows, %d inequality rows; setup %.3f s", *sizes, setup)
+    _log.info(
+        "NLP: %d variables, %d equality rows, %d inequality rows; setup %.3f s",
+        nlp.n,
+        nlp.n_eq,
+        nlp.n_in,
+        setup,
+    )
     res = sqp.solve(nlp, x0, solver, callback=callback)
     result, x = make_result(nlp, res, setup), res.x
     if sequence:
         result.info.continuation = sequence
-    advice = None if nlp.horizon_advice is None else nlp.horizon_advice.as_dict()
-    resolved = mode_step(advice, np.asarray(nlp.t))
-    if budget is not None and warm is None and result.status in _RETRY and budget.allows(nlp.N, resolved):
+    # tested only after a failure from the rigid guess (as_dict formats every mode)
+    if budget is not None and warm is None and result.status in _RETRY and budget.allows(nlp.N, stiff()):
         _log.info("the SQP stopped (%s) from the rigid guess: path continuation", result.status.value)
         steps: list[dict] = []
         failed_s = result.timings["solve_time_s"]
