@@ -31,6 +31,7 @@ def _native() -> list[Extension]:
                 "ffplanner/native/band.cpp",
                 "ffplanner/native/basis.cpp",
                 "ffplanner/native/scheme.cpp",
+                "ffplanner/native/estimate.cpp",
             ],
             include_dirs=[str(prefix / "include"), str(prefix / "include" / "eigen3"), numpy.get_include()],
             define_macros=[

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ffplanner import native
 from ffplanner.analysis.accuracy_report import AccuracyReport, Level
 from ffplanner.analysis.defects import MAX_SUBSTEPS, UNRESOLVED_STEP, defects
 from ffplanner.analysis.linearization import (
@@ -262,10 +263,6 @@ def oscillations(
 
 
 # ------------------------------------------------------------------ estimate
-def _output_jacobians(system: System, q: np.ndarray) -> np.ndarray:
-    return np.array([system.output_jacobian(qk) for qk in q])  # (N, ny, nv)
-
-
 def estimate(
     system: System, t: np.ndarray, q: np.ndarray, v: np.ndarray, u: np.ndarray, zigzag_limit: float = 0.15
 ) -> Estimate:
@@ -282,7 +279,7 @@ def estimate(
     delta = defects(system, t, q, v, u, rates)
     unbounded = np.flatnonzero(~np.isfinite(delta).all(axis=1))
     delta[unbounded] = 0.0  # propagated as if exact; the estimate is inf below
-    Jy = _output_jacobians(system, q)
+    Jy = system.kinematics.jacobians_at(q)  # (N, ny, nv), all nodes in one call
     if system.nlam:
         # closed loops: no linearization of the constrained dynamics here; the defects
         # are summed (Φ = I), which bounds a stable loop's propagation from above
@@ -331,6 +328,8 @@ def _contributions(
     nv = Jy.shape[2]
     targets = np.unique(np.concatenate([np.linspace(1, N - 1, 32).astype(int), worst]))
     targets = targets[targets >= 1]
+    if native.available() and N > 1:
+        return native.adjoint_contributions(Phi, delta, Jy, targets)
     ny = Jy.shape[1]
     lam = np.zeros((len(targets), ny, 2 * nv))
     out = np.zeros((N - 1, len(targets), ny))

@@ -41,8 +41,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-import scipy.linalg as sla
 
+from ffplanner import native
+from ffplanner.analysis.expm import expm
 from ffplanner.errors import ConfigError
 from ffplanner.model.system import System
 
@@ -179,15 +180,34 @@ def linearize(system: System, q: np.ndarray, v: np.ndarray, u: np.ndarray, t: np
     data = system.model.createData()
     A = np.zeros((n, 2 * nv, 2 * nv))
     B = np.zeros((n, 2 * nv, nu))
-    eye = np.eye(nv)
+    A[:, :nv, nv:] = np.eye(nv)
+    if native.available():
+        # all nodes in one compiled call; the spring, damper and input terms as in
+        # acceleration_derivatives, vectorized over the nodes
+        euclid = system.is_euclidean
+        disp = q - system.q_rest if euclid else np.array([system.elastic_displacement(qk) for qk in q])
+        tau = u @ system.A.T - system.K * disp - system.D * v
+        dq, dv, minv = native.aba_derivatives(system.model, data, q, v, tau)
+        if euclid:
+            dq -= minv * system.K[None, None, :]
+        elif np.any(system.K):
+            model, rest = system.model, system.q_rest
+            dd = np.array([pin.dDifference(model, rest, qk, pin.ARG1) for qk in q])
+            dq -= minv @ (system.K[None, :, None] * dd)
+        A[:, nv:, :nv] = dq
+        A[:, nv:, nv:] = dv - minv * system.D[None, None, :]
+        B[:, nv:] = minv @ system.A
+        if not euclid:
+            for k in range(n):
+                A[k, :nv, :nv] = _group_term(system, q[k], v[k])
+        return Linearization(t=t.copy(), A=A, B=B)
     for k in range(n):
-        dq, dv, du = acceleration_derivatives(system, data, q[k], v[k], u[k])
+        dqk, dvk, duk = acceleration_derivatives(system, data, q[k], v[k], u[k])
         if not system.is_euclidean:
             A[k, :nv, :nv] = _group_term(system, q[k], v[k])
-        A[k, :nv, nv:] = eye
-        A[k, nv:, :nv] = dq
-        A[k, nv:, nv:] = dv
-        B[k, nv:] = du
+        A[k, nv:, :nv] = dqk
+        A[k, nv:, nv:] = dvk
+        B[k, nv:] = duk
     return Linearization(t=t.copy(), A=A, B=B)
 
 
@@ -236,7 +256,7 @@ def discretize(lin: Linearization) -> tuple[np.ndarray, np.ndarray]:
     aug = np.zeros((len(Am), nx + nu, nx + nu))
     aug[:, :nx, :nx] = h * Am
     aug[:, :nx, nx:] = h * Bm
-    e = sla.expm(aug)  # one batched call: a Python loop over the intervals costs far more
+    e = expm(aug)  # one batched call: a Python loop over the intervals costs far more
     return e[:, :nx, :nx].copy(), e[:, :nx, nx:].copy()
 
 
@@ -250,20 +270,16 @@ def discretize_linear_hold(lin: Linearization) -> tuple[np.ndarray, np.ndarray, 
     """
     Am, Bm = _interval_means(lin)
     nx, nu = lin.nx, lin.B.shape[2]
-    phi = np.empty_like(Am)
-    g0 = np.empty_like(Bm)
-    g1 = np.empty_like(Bm)
-    aug = np.zeros((nx + 2 * nu, nx + 2 * nu))
-    aug[nx : nx + nu, nx + nu :] = np.eye(nu)
-    for k, h in enumerate(lin.steps):
-        aug[:nx, :nx] = h * Am[k]
-        aug[:nx, nx : nx + nu] = h * Bm[k]
-        e = sla.expm(aug)
-        # u(s) = δu_k + (s/h)(δu_{k+1} − δu_k): e[:nx, nx:nx+nu] integrates the constant
-        # part, e[:nx, nx+nu:] the ramp
-        ga, gb = e[:nx, nx : nx + nu], e[:nx, nx + nu :]
-        phi[k], g0[k], g1[k] = e[:nx, :nx], ga - gb, gb
-    return phi, g0, g1
+    h = lin.steps[:, None, None]
+    aug = np.zeros((len(Am), nx + 2 * nu, nx + 2 * nu))
+    aug[:, :nx, :nx] = h * Am
+    aug[:, :nx, nx : nx + nu] = h * Bm
+    aug[:, nx : nx + nu, nx + nu :] = np.eye(nu)
+    e = expm(aug)
+    # u(s) = δu_k + (s/h)(δu_{k+1} − δu_k): e[:nx, nx:nx+nu] integrates the constant
+    # part, e[:nx, nx+nu:] the ramp
+    ga, gb = e[:, :nx, nx : nx + nu], e[:, :nx, nx + nu :]
+    return e[:, :nx, :nx].copy(), ga - gb, gb.copy()
 
 
 # ------------------------------------------------------------------ LQR
@@ -324,6 +340,8 @@ def product_growth(phi: np.ndarray, t: np.ndarray) -> tuple[float, float]:
     # the product is kept normalized with its log-scale aside, so that a fast
     # instability over a long horizon does not overflow
     n = len(phi)
+    if native.available() and n:
+        return _product_growth_compiled(phi, t)
     P = np.eye(phi.shape[1])
     log_rho = np.empty(n)
     chunk = np.empty((min(n, _CHUNK),) + phi.shape[1:])
@@ -347,6 +365,26 @@ def product_growth(phi: np.ndarray, t: np.ndarray) -> tuple[float, float]:
             radius = np.abs(np.linalg.eigvals(chunk[: i + 1])).max(axis=1)
             log_rho[k - i : k + 1] = scales[: i + 1] + np.log(np.maximum(radius, 1e-300))
     if not n or log_rho.max() <= 0.0:
+        return 1.0, float(t[0])
+    k = int(np.argmax(log_rho))
+    return float(np.exp(min(float(log_rho[k]), 700.0))), float(t[k + 1])
+
+
+def _product_growth_compiled(phi: np.ndarray, t: np.ndarray) -> tuple[float, float]:
+    """:func:`product_growth` with the running products in compiled code."""
+    P, log_scale, bad = native.transition_products(phi)
+    if bad >= 0:
+        raise ConfigError(
+            f"the transition matrix is not finite at t = {t[bad + 1]:.4f} s",
+            field="Phi",
+            expected="a finite linearization",
+        )
+    log_rho = np.empty(len(P))
+    for k in range(0, len(P), _CHUNK):
+        # the spectral radii of a chunk of products in one batched call
+        radius = np.abs(np.linalg.eigvals(P[k : k + _CHUNK])).max(axis=1)
+        log_rho[k : k + _CHUNK] = log_scale[k : k + _CHUNK] + np.log(np.maximum(radius, 1e-300))
+    if log_rho.max() <= 0.0:
         return 1.0, float(t[0])
     k = int(np.argmax(log_rho))
     return float(np.exp(min(float(log_rho[k]), 700.0))), float(t[k + 1])

@@ -1,7 +1,8 @@
 """Compiled code where it pays: the node loop of :meth:`ffplanner.model.system.System.
 evaluate_nodes` (``nodes.cpp``: Pinocchio's RNEA derivatives and the outputs with their
-Jacobians at every node in one call) and the forward dynamics of the accuracy
-estimate's RK4 stages (:func:`aba`).
+Jacobians at every node in one call), the forward dynamics of the accuracy estimate's
+RK4 stages (:func:`aba`) and their derivatives for its linearization
+(:func:`aba_derivatives`).
 
 The extension ``nodes_ext`` is built when the package is installed (``setup.py``, against
 the headers of the ``pin`` wheel that pip installs for the build) and used only when the
@@ -119,6 +120,66 @@ def aba(model: pin.Model, data: pin.Data, Q: np.ndarray, V: np.ndarray, TAU: np.
     acc = np.empty_like(V)
     mod.aba(model, data, Q, V, TAU, acc)
     return acc
+
+
+def aba_derivatives(
+    model: pin.Model, data: pin.Data, Q: np.ndarray, V: np.ndarray, TAU: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``pin.computeABADerivatives(q_k, v_k, τ_k)`` for every row ``k`` of ``Q`` (N, nq),
+    ``V`` and ``TAU`` (N, nv) [N, N m]: ``∂q̈/∂q`` (tangent coordinates), ``∂q̈/∂v`` and
+    ``M⁻¹`` (symmetric), each (N, nv, nv)."""
+    mod = _extension("the compiled node loop")
+    Q, V, TAU = (np.ascontiguousarray(a, dtype=float) for a in (Q, V, TAU))
+    N, nv = V.shape
+    dq, dv, minv = (np.empty((N, nv, nv)) for _ in range(3))
+    mod.aba_derivatives(model, data, Q, V, TAU, *(a.reshape(N * nv, nv) for a in (dq, dv, minv)))
+    return dq, dv, minv
+
+
+def expm_batch(X: np.ndarray) -> np.ndarray:
+    """``exp(X_k)`` for every matrix of ``X`` (K, n, n), by the degree-13 Padé
+    approximant with scaling and squaring (:mod:`ffplanner.analysis.expm`); all-NaN for a
+    matrix with non-finite entries."""
+    mod = _extension("the compiled estimate kernels")
+    K, n, _ = X.shape
+    out = np.array(X, dtype=float, order="C", copy=True)
+    mod.expm_batch(out.reshape(K * n, n))
+    return out
+
+
+def transition_products(phi: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """The running products ``P_k = Φ_k ⋯ Φ_0`` of ``phi`` (K, n, n), each scaled to
+    Frobenius norm 1, with the logs of the scales summed, (K,); and ``-1``, or the first
+    ``k`` whose product is not finite (the arrays are filled up to it)."""
+    mod = _extension("the compiled estimate kernels")
+    K, n, _ = phi.shape
+    P = np.empty((K, n, n))
+    log_scale = np.empty(K)
+    bad = mod.transition_products(
+        np.ascontiguousarray(phi, dtype=float).reshape(K * n, n), P.reshape(K * n, n), log_scale
+    )
+    return P, log_scale, int(bad)
+
+
+def adjoint_contributions(
+    phi: np.ndarray, delta: np.ndarray, jy: np.ndarray, targets: np.ndarray
+) -> np.ndarray:
+    """The estimate's adjoint sweep (``ffplanner.analysis.accuracy``): the output error
+    each interval's defect alone adds at the ``targets`` (node indices in 1 … K), shape
+    (K, T, ny), from ``phi`` (K, nx, nx), ``delta`` (K, nx) and ``jy`` (K + 1, ny, nx/2)."""
+    mod = _extension("the compiled estimate kernels")
+    K, nx, _ = phi.shape
+    ny = jy.shape[1]
+    out = np.empty((K, len(targets) * ny))
+    mod.adjoint_contributions(
+        np.ascontiguousarray(phi, dtype=float).reshape(K * nx, nx),
+        np.ascontiguousarray(delta, dtype=float),
+        np.ascontiguousarray(jy, dtype=float).reshape((K + 1) * ny, jy.shape[2]),
+        int(ny),
+        np.ascontiguousarray(targets, dtype=np.int64),
+        out,
+    )
+    return out.reshape(K, len(targets), ny)
 
 
 def band_lu(ab: np.ndarray, kl: int, ku: int, piv: np.ndarray, ext: np.ndarray) -> int:

@@ -1,5 +1,5 @@
-// The linear-algebra kernels of ffplanner's QPs in compiled code (band.cpp, basis.cpp),
-// registered with the node loop's module (nodes.cpp). Eigen only: no Pinocchio here.
+// The linear-algebra kernels of ffplanner's QPs and accuracy estimate in compiled code (band.cpp,
+// basis.cpp, estimate.cpp), registered with the node loop's module (nodes.cpp). Eigen only.
 #pragma once
 
 #include <Eigen/Dense>
@@ -48,5 +48,17 @@ long basis_apply(CRef<Eigen::MatrixXd> AB, long kl, long ku, CRef<IdxVec> IPIV, 
 // offsets oq, ov, oqdd, oa; C (N - 1, 5) their coefficients per interval (scheme.cpp)
 void ga_residual(CRef<RowMat> X, long nv, long oq, long ov, long oqdd, long oa, CRef<RowMat> C,
                  double alpha_m, double alpha_f, Ref<Eigen::VectorXd> out);
+
+// The accuracy estimate's per-interval loops (estimate.cpp). exp(X_k) in place for a stack
+// X (K n, n) (all-NaN for a non-finite matrix);
+void expm_batch(Ref<RowMat> X);
+// the products PHI_k ... PHI_0, each normalized to Frobenius norm 1 with the running log
+// of the norms aside, into P (K n, n) and LOG_SCALE (K): -1, or the first k whose product
+// is not finite;
+long transition_products(CRef<RowMat> PHI, Ref<RowMat> P, Ref<Eigen::VectorXd> LOG_SCALE);
+// the adjoint sweep of accuracy._contributions: OUT (K, T ny) from PHI (K nx, nx), the
+// defects DELTA (K, nx), the output Jacobians JY ((K + 1) ny, nx / 2) and target nodes.
+void adjoint_contributions(CRef<RowMat> PHI, CRef<RowMat> DELTA, CRef<RowMat> JY, long ny,
+                           CRef<IdxVec> TARGETS, Ref<RowMat> OUT);
 
 }  // namespace ffp

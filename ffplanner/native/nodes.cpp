@@ -1,11 +1,13 @@
 // The node loop of ffplanner's transcription in compiled code: Pinocchio's analytic RNEA
 // derivatives at every node of a grid with the outputs and their Jacobians
 // (ffplanner/model/system.py, System.evaluate_nodes), the forward dynamics of the
-// accuracy estimate's RK4 stages (ffplanner/analysis/defects.py), and the band LU of the
+// accuracy estimate's RK4 stages (ffplanner/analysis/defects.py) and their derivatives
+// (its linearization, ffplanner/analysis/linearization.py), and the band LU of the
 // QPs' narrow bands (ffplanner/solvers/band_lu.py). Called with Pinocchio's own Model and Data objects: the module
 // links the libboost_python and libeigenpy that pinocchio's bindings registered them in.
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/aba-derivatives.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/rnea-derivatives.hpp>
 #include <pinocchio/spatial.hpp>
@@ -172,6 +174,34 @@ void aba(const pinocchio::Model &model, pinocchio::Data &data, const Eigen::Ref<
   }
 }
 
+// Q (N, nq), V and TAU (N, nv): Pinocchio's analytic ABA derivatives of every row into
+// DQ, DV (N nv, nv; d qdd / dq in tangent coordinates, d qdd / dv) and MINV (N nv, nv; the
+// inverse mass matrix, made symmetric: Pinocchio fills its upper triangle).
+void aba_derivatives(const pinocchio::Model &model, pinocchio::Data &data,
+                     const Eigen::Ref<const RowMat> &Q, const Eigen::Ref<const RowMat> &V,
+                     const Eigen::Ref<const RowMat> &TAU, Eigen::Ref<RowMat> DQ,
+                     Eigen::Ref<RowMat> DV, Eigen::Ref<RowMat> MINV) {
+  const Eigen::Index nv = model.nv, nq = model.nq, N = Q.rows();
+  check_rows("Q", Q.rows(), N, Q.cols(), nq);
+  check_rows("V", V.rows(), N, V.cols(), nv);
+  check_rows("TAU", TAU.rows(), N, TAU.cols(), nv);
+  check_rows("DQ", DQ.rows(), N * nv, DQ.cols(), nv);
+  check_rows("DV", DV.rows(), N * nv, DV.cols(), nv);
+  check_rows("MINV", MINV.rows(), N * nv, MINV.cols(), nv);
+  Eigen::VectorXd q(nq), v(nv), tau(nv);
+  for (Eigen::Index k = 0; k < N; ++k) {
+    q = Q.row(k).transpose();
+    v = V.row(k).transpose();
+    tau = TAU.row(k).transpose();
+    pinocchio::computeABADerivatives(model, data, q, v, tau);
+    data.Minv.triangularView<Eigen::StrictlyLower>() =
+        data.Minv.transpose().triangularView<Eigen::StrictlyLower>();
+    DQ.middleRows(k * nv, nv) = data.ddq_dq;
+    DV.middleRows(k * nv, nv) = data.ddq_dv;
+    MINV.middleRows(k * nv, nv) = data.Minv;
+  }
+}
+
 }  // namespace
 
 BOOST_PYTHON_MODULE(nodes_ext) {
@@ -181,9 +211,13 @@ BOOST_PYTHON_MODULE(nodes_ext) {
   bp::def("evaluate_nodes", &evaluate_nodes,
           "RNEA derivatives, torques and world-frame outputs with their Jacobians at every node.");
   bp::def("aba", &aba, "The forward dynamics (ABA) of every row.");
+  bp::def("aba_derivatives", &aba_derivatives, "The ABA derivatives of every row.");
   bp::def("band_lu", &ffp::band_lu, "LAPACK's unblocked band LU with partial pivoting, in place.");
   bp::def("band_solve", &ffp::band_solve, "Solves with the band LU's factors, in place.");
   bp::def("basis_reduce", &ffp::basis_reduce, "The basis QP's null-space basis Z and reduced Hessian.");
   bp::def("basis_apply", &ffp::basis_apply, "The basis QP's step and multipliers, with residuals.");
   bp::def("ga_residual", &ffp::ga_residual, "The generalized-alpha residuals of every interval.");
+  bp::def("expm_batch", &ffp::expm_batch, "The matrix exponential of a stack of matrices, in place.");
+  bp::def("transition_products", &ffp::transition_products, "Normalized running products.");
+  bp::def("adjoint_contributions", &ffp::adjoint_contributions, "The estimate's adjoint sweep.");
 }
