@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 
 from ffplanner.analysis.accuracy import AccuracyOptions, Estimate, Level, estimate, oscillations, report
-from ffplanner.analysis.next_grid import next_grid
+from ffplanner.analysis.next_grid import GRADED_LEVELS, graded_restart, next_grid, regraded
 from ffplanner.analysis.refine import MIN_SPLIT, fitted_rates, halved, refined_grid, steps_at
 from ffplanner.analysis.refine_reasons import (
     RESOLVED,
@@ -121,6 +121,7 @@ def plan(
     # the failed iterate
     coarser: tuple[Result, Estimate] | None = None
     halved_tried = False  # the coarser plan's grid with every step halved, after a failure
+    graded_tried = False  # a grid graded away from the motion, after every level failed
     # the grid of the oscillating plan the level came from: halved everywhere when the
     # SQP fails on its partial halving (refine.oscillation_reach)
     oscillating_t: np.ndarray | None = None
@@ -155,6 +156,7 @@ def plan(
             new_t = halved(result.t if oscillating_t is None else oscillating_t)
             if _same_grid(new_t, result.t):
                 new_t = halved(result.t)
+            new_t = regraded(new_t, problem.reference.horizon) if graded_tried else new_t
             oscillating_t = None
             fast = mode_step(advice, result.t) > RESOLVED
             if (
@@ -184,6 +186,16 @@ def plan(
                 warm = None
                 continue
             result.info.refinement_levels = [vars(lv) for lv in levels]
+            restart = None
+            if coarser is None and not graded_tried and result.status in _RETRY:
+                w = fastest_mode(advice)
+                restart = graded_restart(problem.reference.horizon, nodes_initial, w, accuracy)
+            if restart is not None:
+                _log.warning("no level converged: a grid graded away from the motion: N = %d", len(restart))
+                graded_tried = True  # with levels of its own beyond the ones spent
+                accuracy = replace(accuracy, max_levels=len(levels) + GRADED_LEVELS)
+                problem, warm = problem.with_grid(restart), None
+                continue
             if coarser is None:
                 if len(levels) > 1:
                     tried = ", ".join(f"{lv.nodes} ({lv.status})" for lv in levels)
@@ -201,6 +213,7 @@ def plan(
                 return kept
             kept, kept_est = coarser
             kept_halved = halved(kept.t)
+            kept_halved = regraded(kept_halved, problem.reference.horizon) if graded_tried else kept_halved
             same = _same_grid(kept_halved, result.t)
             elapsed = time.perf_counter() - t_start
             if not (halved_tried or same or cap_reason(accuracy, len(levels), len(kept_halved), elapsed)):

@@ -7,6 +7,7 @@ import numpy as np
 
 from ffplanner.analysis.accuracy import AccuracyOptions, Estimate
 from ffplanner.analysis.refine import (
+    graded_grid,
     grid_from_steps,
     halved,
     oscillating_intervals,
@@ -62,4 +63,47 @@ def next_grid(
     return grid_from_steps(t, np.minimum(steps_at(t, grid), np.where(local, h / 2, h)))
 
 
-__all__ = ["next_grid"]
+#: fast time constants in the longer of the pre- and post-actuation from which a
+#: refinement whose every level failed starts again on a graded grid (:func:`graded_restart`)
+DEAD_PHASE = 100.0
+#: the levels the graded restart may take beyond those spent before it
+GRADED_LEVELS = 6
+
+
+def graded_restart(horizon, nodes_initial: int, omega: float, acc: AccuracyOptions) -> np.ndarray | None:
+    """The grid a refinement whose every level failed starts again from, or ``None``: when
+    the longer of the pre- and post-actuation of ``horizon`` (its ``pre``, ``motion``,
+    ``post`` [s]) spans more than DEAD_PHASE time constants of the fastest zero-dynamics
+    mode ``omega`` [1/s], a grid with an eighth of the task's step (``nodes_initial``
+    uniform nodes) in the motion whose steps outside grow away from it up to a tenth of
+    the longer phase (:func:`~ffplanner.analysis.refine.graded_grid`), within the node cap.
+
+    Why: halving every step resolves the fast modes over the whole pre- and
+    post-actuation, hundreds of their time constants where the plan barely moves, and
+    on a chain whose zero dynamics is that fast the SQP failed on every such grid up to
+    3169 nodes and converged on graded ones (docs/accuracy.md, "Graded grids").
+    A given grid (``--tol 0``) and uniform refinement have no restart."""
+    pre, motion, post = horizon.pre, horizon.motion, horizon.post
+    if not acc.refine or acc.refinement == "uniform" or not omega * max(pre, post) > DEAD_PHASE:
+        return None
+    step = (pre + motion + post) / (nodes_initial - 1) / 8
+    grid = graded_grid(pre, motion, post, step, max(step, max(pre, post) / 10))
+    return grid if len(grid) <= acc.max_nodes else None
+
+
+def regraded(t_next: np.ndarray, horizon) -> np.ndarray:
+    """``t_next`` [s] (a grid with its steps halved after a failed level), on a refinement
+    that restarted graded (:func:`graded_restart`): the graded grid with ``t_next``'s motion
+    step, if that has fewer nodes, so that the halving does not resolve the fast modes
+    over the whole pre- and post-actuation again."""
+    pre, motion, post = horizon.pre, horizon.motion, horizon.post
+    mid = 0.5 * (t_next[1:] + t_next[:-1])
+    in_motion = (mid > pre) & (mid < pre + motion)
+    if not in_motion.any():
+        return t_next
+    step = float(np.diff(t_next)[in_motion].max())
+    grid = graded_grid(pre, motion, post, step, max(step, max(pre, post) / 10))
+    return grid if len(grid) < len(t_next) else t_next
+
+
+__all__ = ["DEAD_PHASE", "GRADED_LEVELS", "graded_restart", "next_grid", "regraded"]

@@ -225,6 +225,38 @@ def grid_from_steps(t: np.ndarray, wanted: np.ndarray) -> np.ndarray:
     return new
 
 
+def graded_grid(pre: float, motion: float, post: float, step: float, far: float) -> np.ndarray:
+    """Node times [s] on ``[0, pre + motion + post]`` with uniform steps of at most
+    ``step`` [s] in the motion and, in the pre- and post-actuation, steps that grow by
+    MAX_STEP_RATIO per step away from the motion up to about ``far`` [s] (each phase's
+    steps scaled by one factor to fill it). Nodes at the motion's start and end.
+
+    Why: a grid fine everywhere (uniform refinement) resolves the fast zero-dynamics
+    modes over the whole pre- and post-actuation, hundreds of their time constants
+    where the plan barely moves, and the SQP failed there on chains whose coarser
+    graded grids it solved (docs/accuracy.md, "Graded grids")."""
+    if not (step > 0 and far >= step and motion > 0 and pre >= 0 and post >= 0):
+        raise ValueError(f"graded_grid: got step {step}, far {far}, phases {pre}, {motion}, {post}")
+
+    def side(length: float) -> np.ndarray:
+        # the steps growing from ``step`` by MAX_STEP_RATIO, then ``far`` ones, all scaled
+        # by one factor (at most 1 + far / length) to fill the phase: ratios kept
+        steps: list[float] = []
+        h = step
+        while sum(steps) + h <= length:
+            steps.append(h)
+            h = min(h * MAX_STEP_RATIO, far)
+        if not steps:
+            return np.array([length]) if length > 0 else np.zeros(0)
+        return np.asarray(steps) * (length / sum(steps))
+
+    n_motion = max(1, int(np.ceil(motion / step - 1e-9)))
+    steps = np.concatenate([side(pre)[::-1], np.full(n_motion, motion / n_motion), side(post)])
+    t = np.concatenate([[0.0], np.cumsum(steps)])
+    t[-1] = pre + motion + post
+    return t
+
+
 def halved(t: np.ndarray) -> np.ndarray:
     """The grid ``t`` [s] with every step halved (2N − 1 nodes on a uniform one)."""
     return grid_from_steps(t, np.diff(t) / 2)
