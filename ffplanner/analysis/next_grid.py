@@ -1,5 +1,6 @@
-"""The grid of the next refinement level: where the estimate says, and where the
-controls oscillate (docs/accuracy.md, "Refinement")."""
+"""The grid of the next refinement level: where the estimate says, where the controls
+oscillate, and the graded restart of a refinement whose every level failed
+(docs/accuracy.md, "Refinement")."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from ffplanner.analysis.refine import (
     refined_grid,
     steps_at,
 )
+from ffplanner.problem.paths import Horizon
 
 
 def next_grid(
@@ -70,13 +72,15 @@ DEAD_PHASE = 100.0
 GRADED_LEVELS = 6
 
 
-def graded_restart(horizon, nodes_initial: int, omega: float, acc: AccuracyOptions) -> np.ndarray | None:
+def graded_restart(
+    horizon: Horizon, nodes_initial: int, omega: float, acc: AccuracyOptions
+) -> np.ndarray | None:
     """The grid a refinement whose every level failed starts again from, or ``None``: when
-    the longer of the pre- and post-actuation of ``horizon`` (its ``pre``, ``motion``,
-    ``post`` [s]) spans more than DEAD_PHASE time constants of the fastest zero-dynamics
-    mode ``omega`` [1/s], a grid with an eighth of the task's step (``nodes_initial``
-    uniform nodes) in the motion whose steps outside grow away from it up to a tenth of
-    the longer phase (:func:`~ffplanner.analysis.refine.graded_grid`), within the node cap.
+    the longer of the pre- and post-actuation of ``horizon`` [s] spans more than DEAD_PHASE
+    time constants of the fastest zero-dynamics mode ``omega`` [1/s], a grid with an
+    eighth of the task's step (``nodes_initial`` uniform nodes) in the motion whose steps
+    outside grow away from it up to a tenth of the longer phase
+    (:func:`~ffplanner.analysis.refine.graded_grid`), within the node cap.
 
     Why: halving every step resolves the fast modes over the whole pre- and
     post-actuation, hundreds of their time constants where the plan barely moves, and
@@ -91,7 +95,7 @@ def graded_restart(horizon, nodes_initial: int, omega: float, acc: AccuracyOptio
     return grid if len(grid) <= acc.max_nodes else None
 
 
-def regraded(t_next: np.ndarray, horizon) -> np.ndarray:
+def regraded(t_next: np.ndarray, horizon: Horizon) -> np.ndarray:
     """``t_next`` [s] (a grid with its steps halved after a failed level), on a refinement
     that restarted graded (:func:`graded_restart`): the graded grid with ``t_next``'s motion
     step, if that has fewer nodes, so that the halving does not resolve the fast modes
