@@ -5,6 +5,7 @@ correction, and what the result records about them."""
 from __future__ import annotations
 
 import hashlib
+import warnings
 from dataclasses import replace
 from types import SimpleNamespace
 
@@ -433,3 +434,27 @@ def test_bad_options_name_the_field(field, value):
     with pytest.raises(ConfigError) as err:
         sqp.SQPOptions(**{field: value})
     assert f"solver.{field}" in str(err.value)
+
+
+def test_a_trial_point_that_overflows_is_rejected_without_numpy_warnings():
+    """A model with almost no curvature sends every trial step to 1e280 or beyond, where
+    the objective overflows: the line search rejects them without letting NumPy's
+    overflow warnings out (they were printed on failing plans) and ends the solve
+    cleanly, at its start."""
+    toy = Toy(
+        lambda x: np.float64(x[0]) ** 2 + np.float64(x[1]) ** 2,
+        lambda x: 2 * x,
+        lambda x: np.zeros((2, 2)),
+        lambda x: np.array([x[1] - 0.5]),
+        lambda x: np.array([[0.0, 1.0]]),
+        lambda x: [np.zeros((2, 2))],
+        2,
+        1,
+        gn_reg=1e-290,
+    )
+    opts = sqp.SQPOptions(hessian_switch=False, damping=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        res = sqp.solve(toy, np.array([1.0, 0.0]), opts)
+    assert res.status is sqp.Status.LINE_SEARCH_FAILED
+    np.testing.assert_array_equal(res.x, [1.0, 0.0])

@@ -177,14 +177,22 @@ def line_search(
     dphi = float(g @ d) - rho * c1
     alpha = 1.0
     while True:
-        x_new = nlp.retract(x, d, alpha)
-        f_new = nlp.objective(x_new)
-        if alpha == 1.0:
-            # full steps are the rule: evaluate the Jacobian with the residual once
-            c_new, J_new = nlp.constraints_and_jacobian(x_new)
-        else:
-            c_new, J_new = nlp.constraints(x_new), None
-        phi = f_new + rho * float(np.sum(np.abs(c_new)))
+        # a trial point far out can overflow the objective or the residuals: its merit is
+        # then inf or nan, which rejects it, and NumPy's warnings about it say nothing
+        with np.errstate(over="ignore", invalid="ignore"):
+            x_new = nlp.retract(x, d, alpha)
+            f_new = nlp.objective(x_new)
+            if alpha == 1.0:
+                # full steps are the rule: evaluate the Jacobian with the residual once
+                c_new, J_new = nlp.constraints_and_jacobian(x_new)
+            else:
+                c_new, J_new = nlp.constraints(x_new), None
+            phi = f_new + rho * float(np.sum(np.abs(c_new)))
+        if ls.enabled and not np.isfinite(phi):
+            alpha *= ls.backtrack  # nothing to correct or weigh there: a shorter step
+            if alpha < ls.min_step:
+                return None
+            continue
         if (
             not ls.enabled
             or phi <= phi0 + ls.armijo * alpha * min(dphi, 0.0)
@@ -222,10 +230,11 @@ def line_search(
                 inertia_tol=ls.inertia_tol,
             )
             if soc.status == "solved":
-                x_soc = nlp.retract(x, d + soc.d, 1.0)
-                f_soc = nlp.objective(x_soc)
-                c_soc, J_soc = nlp.constraints_and_jacobian(x_soc)
-                phi_soc = f_soc + rho * float(np.sum(np.abs(c_soc)))
+                with np.errstate(over="ignore", invalid="ignore"):
+                    x_soc = nlp.retract(x, d + soc.d, 1.0)
+                    f_soc = nlp.objective(x_soc)
+                    c_soc, J_soc = nlp.constraints_and_jacobian(x_soc)
+                    phi_soc = f_soc + rho * float(np.sum(np.abs(c_soc)))
                 if phi_soc <= phi0 + ls.armijo * min(dphi, 0.0):
                     return Accepted(1.0, x_soc, f_soc, c_soc, J_soc, soc=True)
         alpha *= ls.backtrack
