@@ -148,15 +148,35 @@ def acceleration_derivatives(
 
     ``data`` is a ``system.model.createData()`` of the caller.
     """
-    tau = system.A @ u - system.K * system.elastic_displacement(q) - system.D * v
-    dq, dv, minv = pin.computeABADerivatives(system.model, data, q, v, tau)
-    dq, dv, minv = dq.copy(), dv.copy(), minv.copy()
+    dq, dv, du = _acceleration_derivatives(system, data, q[None], v[None], u[None])
+    return dq[0], dv[0], du[0]
+
+
+def _acceleration_derivatives(
+    system: System, data: pin.Data, Q: np.ndarray, V: np.ndarray, U: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`acceleration_derivatives` at every row of ``Q`` (N, nq), ``V`` (N, nv) and
+    ``U`` (N, nu): Pinocchio's ABA derivatives of all rows in one compiled call where the
+    extension is built, the spring, damper and input terms vectorized over the rows."""
+    euclid = system.is_euclidean
+    disp = Q - system.q_rest if euclid else np.array([system.elastic_displacement(q) for q in Q])
+    tau = U @ system.A.T - system.K * disp - system.D * V
+    if native.available():
+        dq, dv, minv = native.aba_derivatives(system.model, data, Q, V, tau)
+    else:
+        rows = [
+            [a.copy() for a in pin.computeABADerivatives(system.model, data, q, v, tk)]
+            for q, v, tk in zip(Q, V, tau, strict=True)
+        ]
+        dq, dv, minv = (np.array(a) for a in zip(*rows, strict=True))
     # τ depends on (q, v) through the springs and dampers: chain rule through M⁻¹
-    if system.is_euclidean:
-        dq -= minv * system.K[None, :]
+    if euclid:
+        dq -= minv * system.K[None, None, :]
     elif np.any(system.K):
-        dq -= minv @ (system.K[:, None] * pin.dDifference(system.model, system.q_rest, q, pin.ARG1))
-    dv -= minv * system.D[None, :]
+        model, rest = system.model, system.q_rest
+        dd = np.array([pin.dDifference(model, rest, q, pin.ARG1) for q in Q])
+        dq -= minv @ (system.K[None, :, None] * dd)
+    dv -= minv * system.D[None, None, :]
     return dq, dv, minv @ system.A
 
 
@@ -177,37 +197,15 @@ def linearize(system: System, q: np.ndarray, v: np.ndarray, u: np.ndarray, t: np
     q, v, u, t = _check_plan(system, q, v, u, t)
     nv, nu = system.nv, system.nu
     n = len(t)
-    data = system.model.createData()
     A = np.zeros((n, 2 * nv, 2 * nv))
     B = np.zeros((n, 2 * nv, nu))
     A[:, :nv, nv:] = np.eye(nv)
-    if native.available():
-        # all nodes in one compiled call; the spring, damper and input terms as in
-        # acceleration_derivatives, vectorized over the nodes
-        euclid = system.is_euclidean
-        disp = q - system.q_rest if euclid else np.array([system.elastic_displacement(qk) for qk in q])
-        tau = u @ system.A.T - system.K * disp - system.D * v
-        dq, dv, minv = native.aba_derivatives(system.model, data, q, v, tau)
-        if euclid:
-            dq -= minv * system.K[None, None, :]
-        elif np.any(system.K):
-            model, rest = system.model, system.q_rest
-            dd = np.array([pin.dDifference(model, rest, qk, pin.ARG1) for qk in q])
-            dq -= minv @ (system.K[None, :, None] * dd)
-        A[:, nv:, :nv] = dq
-        A[:, nv:, nv:] = dv - minv * system.D[None, None, :]
-        B[:, nv:] = minv @ system.A
-        if not euclid:
-            for k in range(n):
-                A[k, :nv, :nv] = _group_term(system, q[k], v[k])
-        return Linearization(t=t.copy(), A=A, B=B)
-    for k in range(n):
-        dqk, dvk, duk = acceleration_derivatives(system, data, q[k], v[k], u[k])
-        if not system.is_euclidean:
+    A[:, nv:, :nv], A[:, nv:, nv:], B[:, nv:] = _acceleration_derivatives(
+        system, system.model.createData(), q, v, u
+    )
+    if not system.is_euclidean:
+        for k in range(n):
             A[k, :nv, :nv] = _group_term(system, q[k], v[k])
-        A[k, nv:, :nv] = dqk
-        A[k, nv:, nv:] = dvk
-        B[k, nv:] = duk
     return Linearization(t=t.copy(), A=A, B=B)
 
 
@@ -330,49 +328,17 @@ def transition_growth(lin: Linearization) -> tuple[float, float]:
     return product_growth(discretize(lin)[0], lin.t)
 
 
-#: products whose spectral radii are computed in one batched call (bounds the memory)
+#: products whose spectral radii are computed in one batched call (bounds its workspace)
 _CHUNK = 256
 
 
 def product_growth(phi: np.ndarray, t: np.ndarray) -> tuple[float, float]:
     """:func:`transition_growth` of given per-interval transition matrices ``phi``
     (N-1, nx, nx) on the node times ``t`` [s]: ``(factor [-], t [s])``."""
-    # the product is kept normalized with its log-scale aside, so that a fast
-    # instability over a long horizon does not overflow
-    n = len(phi)
-    if native.available() and n:
-        return _product_growth_compiled(phi, t)
-    P = np.eye(phi.shape[1])
-    log_rho = np.empty(n)
-    chunk = np.empty((min(n, _CHUNK),) + phi.shape[1:])
-    log_scale = 0.0
-    scales = np.empty(len(chunk))
-    for k, f in enumerate(phi):
-        P = f @ P
-        norm = float(np.linalg.norm(P))
-        if not (np.isfinite(norm) and norm > 0):
-            raise ConfigError(
-                f"the transition matrix is not finite at t = {t[k + 1]:.4f} s",
-                field="Phi",
-                expected="a finite linearization",
-            )
-        P /= norm
-        log_scale += np.log(norm)
-        i = k % _CHUNK
-        chunk[i], scales[i] = P, log_scale
-        if i == len(chunk) - 1 or k == n - 1:
-            # the spectral radii of a chunk of products in one batched call
-            radius = np.abs(np.linalg.eigvals(chunk[: i + 1])).max(axis=1)
-            log_rho[k - i : k + 1] = scales[: i + 1] + np.log(np.maximum(radius, 1e-300))
-    if not n or log_rho.max() <= 0.0:
+    if not len(phi):
         return 1.0, float(t[0])
-    k = int(np.argmax(log_rho))
-    return float(np.exp(min(float(log_rho[k]), 700.0))), float(t[k + 1])
-
-
-def _product_growth_compiled(phi: np.ndarray, t: np.ndarray) -> tuple[float, float]:
-    """:func:`product_growth` with the running products in compiled code."""
-    P, log_scale, bad = native.transition_products(phi)
+    products = native.transition_products if native.available() else _transition_products
+    P, log_scale, bad = products(phi)
     if bad >= 0:
         raise ConfigError(
             f"the transition matrix is not finite at t = {t[bad + 1]:.4f} s",
@@ -388,6 +354,26 @@ def _product_growth_compiled(phi: np.ndarray, t: np.ndarray) -> tuple[float, flo
         return 1.0, float(t[0])
     k = int(np.argmax(log_rho))
     return float(np.exp(min(float(log_rho[k]), 700.0))), float(t[k + 1])
+
+
+def _transition_products(phi: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """:func:`ffplanner.native.transition_products` in numpy: the running products
+    ``Φ_k ⋯ Φ_0``, each normalized, with the logs of the norms summed aside (so that a
+    fast instability over a long horizon does not overflow), and ``-1`` or the first
+    ``k`` whose product is not finite."""
+    P = np.eye(phi.shape[1])
+    out = np.empty_like(phi)
+    log_scale = np.empty(len(phi))
+    total = 0.0
+    for k, f in enumerate(phi):
+        P = f @ P
+        norm = float(np.linalg.norm(P))
+        if not (np.isfinite(norm) and norm > 0):
+            return out, log_scale, k
+        P /= norm
+        total += np.log(norm)
+        out[k], log_scale[k] = P, total
+    return out, log_scale, -1
 
 
 def closed_loop_growth(closed: np.ndarray, t: np.ndarray) -> tuple[float, float]:
