@@ -90,8 +90,7 @@ def graded_restart(
     pre, motion, post = horizon.pre, horizon.motion, horizon.post
     if not acc.refine or acc.refinement == "uniform" or not omega * max(pre, post) > DEAD_PHASE:
         return None
-    step = (pre + motion + post) / (nodes_initial - 1) / 8
-    grid = graded_grid(pre, motion, post, step, max(step, max(pre, post) / 10))
+    grid = _graded(horizon, (pre + motion + post) / (nodes_initial - 1) / 8)
     return grid if len(grid) <= acc.max_nodes else None
 
 
@@ -100,14 +99,20 @@ def regraded(t_next: np.ndarray, horizon: Horizon) -> np.ndarray:
     that restarted graded (:func:`graded_restart`): the graded grid with ``t_next``'s motion
     step, if that has fewer nodes, so that the halving does not resolve the fast modes
     over the whole pre- and post-actuation again."""
-    pre, motion, post = horizon.pre, horizon.motion, horizon.post
+    pre, motion = horizon.pre, horizon.motion
     mid = 0.5 * (t_next[1:] + t_next[:-1])
     in_motion = (mid > pre) & (mid < pre + motion)
     if not in_motion.any():
         return t_next
-    step = float(np.diff(t_next)[in_motion].max())
-    grid = graded_grid(pre, motion, post, step, max(step, max(pre, post) / 10))
+    grid = _graded(horizon, float(np.diff(t_next)[in_motion].max()))
     return grid if len(grid) < len(t_next) else t_next
+
+
+def _graded(horizon: Horizon, step: float) -> np.ndarray:
+    """The graded grid with ``step`` [s] in the motion and at most about a tenth of the
+    longer of the pre- and post-actuation outside (:func:`graded_grid`)."""
+    pre, motion, post = horizon.pre, horizon.motion, horizon.post
+    return graded_grid(pre, motion, post, step, max(step, max(pre, post) / 10))
 
 
 __all__ = ["DEAD_PHASE", "GRADED_LEVELS", "graded_restart", "next_grid", "regraded"]
