@@ -188,11 +188,7 @@ def line_search(
             else:
                 c_new, J_new = nlp.constraints(x_new), None
             phi = f_new + rho * float(np.sum(np.abs(c_new)))
-        if ls.enabled and not np.isfinite(phi):
-            alpha *= ls.backtrack  # nothing to correct or weigh there: a shorter step
-            if alpha < ls.min_step:
-                return None
-            continue
+        finite = bool(np.isfinite(phi))  # else nothing to weigh or correct: a shorter step
         if (
             not ls.enabled
             or phi <= phi0 + ls.armijo * alpha * min(dphi, 0.0)
@@ -209,11 +205,12 @@ def line_search(
             return Accepted(alpha, x_new, f_new, c_new, J_new)
         if (
             alpha == 1.0
+            and finite
             and scales is not None
             and _weighted_accepts(ls, f, f_new, g @ d, c, c_new, rho, scales.row_scales(x, J))
         ):
             return Accepted(alpha, x_new, f_new, c_new, J_new)
-        if alpha == 1.0 and ls.second_order_correction:
+        if alpha == 1.0 and finite and ls.second_order_correction:
             # second-order correction (Nocedal & Wright §18.3): the full step is
             # rejected by the curvature of c (Maratos effect); project it back with the
             # H-least δ, ∇c δ = −c(x + d), and try x + d + δ
